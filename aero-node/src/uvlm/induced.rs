@@ -1,0 +1,178 @@
+//! Induced velocities: regularised Biot–Savart segments, vortex rings, and the external field
+//! the propeller node ships (Gaussian vortex particles and blade bound segments).
+
+use crate::error::{AeroError, Result};
+use nalgebra::Vector3;
+use schemas::v1;
+
+const FOUR_PI: f64 = 4.0 * std::f64::consts::PI;
+
+/// Velocity induced at `p` by a straight vortex segment from `a` to `b` of unit circulation,
+/// Biot–Savart with a core cut-off (Katz & Plotkin, *Low-Speed Aerodynamics*, eq. 10.115, with
+/// the regularisation |r1×r2|² → |r1×r2|² + (δ·|r0|)² so the velocity vanishes smoothly on the
+/// segment's line instead of diverging):
+///   v = (1/4π)·(r1 × r2)/(|r1 × r2|² + δ²|r0|²) · r0·(r1/|r1| − r2/|r2|),
+/// r1 = p − a, r2 = p − b, r0 = b − a, δ the core radius.
+#[inline]
+pub fn segment_velocity(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>, core: f64) -> Vector3<f64> {
+    let r1 = p - a;
+    let r2 = p - b;
+    let r0 = b - a;
+    let c = r1.cross(&r2);
+    let l0sq = r0.norm_squared();
+    let den = c.norm_squared() + core * core * l0sq;
+    let n1 = r1.norm();
+    let n2 = r2.norm();
+    // Tiny absolute floor: points on the segment's end points, or a degenerate segment.
+    if den <= 1e-24 * l0sq.max(1e-300) || n1 < 1e-14 || n2 < 1e-14 || l0sq == 0.0 {
+        return Vector3::zeros();
+    }
+    let k = r0.dot(&(r1 / n1 - r2 / n2)) / (FOUR_PI * den);
+    c * k
+}
+
+/// Velocity induced at `p` by a vortex ring of unit circulation with corners `c[0..4]`
+/// (circulation positive in the order 0 → 1 → 2 → 3 → 0).
+#[inline]
+pub fn ring_velocity(p: &Vector3<f64>, c: &[Vector3<f64>; 4], core: f64) -> Vector3<f64> {
+    segment_velocity(p, &c[0], &c[1], core)
+        + segment_velocity(p, &c[1], &c[2], core)
+        + segment_velocity(p, &c[2], &c[3], core)
+        + segment_velocity(p, &c[3], &c[0], core)
+}
+
+/// Complementary error function, rational Chebyshev approximation with fractional error
+/// below 1.2e-7 everywhere (Press et al., *Numerical Recipes*, §6.2 `erfcc`).
+pub fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let ans = t
+        * (-z * z - 1.26551223
+            + t * (1.00002368
+                + t * (0.37409196
+                    + t * (0.09678418
+                        + t * (-0.18628806
+                            + t * (0.27886807
+                                + t * (-1.13520398
+                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
+            .exp();
+    if x >= 0.0 {
+        ans
+    } else {
+        2.0 - ans
+    }
+}
+
+/// Gaussian smoothing of a vortex particle's Biot–Savart kernel,
+/// g(ρ) = erf(ρ/√2) − √(2/π)·ρ·e^(−ρ²/2), ρ = |r|/σ (Winckelmans & Leonard 1993).
+#[inline]
+pub fn gaussian_g(rho: f64) -> f64 {
+    if rho > 8.0 {
+        return 1.0;
+    }
+    1.0 - erfc(rho / std::f64::consts::SQRT_2)
+        - (2.0 / std::f64::consts::PI).sqrt() * rho * (-0.5 * rho * rho).exp()
+}
+
+/// Velocity induced at `p` by a Gaussian vortex particle at `x` of vector strength α (m³/s)
+/// and core σ: u = g(|r|/σ)/(4π|r|³) · α × r, r = p − x.
+#[inline]
+pub fn particle_velocity(p: &Vector3<f64>, x: &Vector3<f64>, alpha: &Vector3<f64>, sigma: f64) -> Vector3<f64> {
+    let r = p - x;
+    let d = r.norm();
+    if d < 1e-14 || sigma <= 0.0 {
+        return Vector3::zeros();
+    }
+    let g = gaussian_g(d / sigma);
+    alpha.cross(&r) * (g / (FOUR_PI * d * d * d))
+}
+
+/// External vorticity received on the bus (propeller wake particles, blade bound segments).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExternalInduction {
+    pub particle_position: Vec<Vector3<f64>>,
+    pub particle_strength: Vec<Vector3<f64>>,
+    pub particle_sigma: Vec<f64>,
+    pub segment_start: Vec<Vector3<f64>>,
+    pub segment_end: Vec<Vector3<f64>>,
+    pub segment_gamma: Vec<f64>,
+    pub segment_core: f64,
+}
+
+fn vecs(what: &str, v: &[f64], n: usize, step: u64) -> Result<Vec<Vector3<f64>>> {
+    if v.len() != 3 * n {
+        return Err(AeroError::BeamState(format!(
+            "step {step}: particles.{what} has {} numbers, expected 3·{n}",
+            v.len()
+        )));
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(AeroError::BeamState(format!(
+            "step {step}: particles.{what} of entry {} is non-finite",
+            i / 3
+        )));
+    }
+    Ok(v.chunks_exact(3).map(|c| Vector3::new(c[0], c[1], c[2])).collect())
+}
+
+impl ExternalInduction {
+    /// Read the propeller's particle field, refusing mis-sized or non-finite data.
+    pub fn from_wire(p: &v1::ParticleField, step: u64) -> Result<Self> {
+        let n = p.position.len() / 3;
+        let mut out = ExternalInduction {
+            particle_position: vecs("position", &p.position, n, step)?,
+            particle_strength: vecs("strength", &p.strength, n, step)?,
+            ..Default::default()
+        };
+        if p.sigma.len() != n {
+            return Err(AeroError::BeamState(format!(
+                "step {step}: particles.sigma has {} values for {n} particles",
+                p.sigma.len()
+            )));
+        }
+        if let Some(i) = p.sigma.iter().position(|s| !s.is_finite() || *s <= 0.0) {
+            return Err(AeroError::BeamState(format!(
+                "step {step}: particles.sigma of particle {i} is {} (must be finite and > 0)",
+                p.sigma[i]
+            )));
+        }
+        out.particle_sigma = p.sigma.clone();
+        if let Some(b) = &p.blades {
+            let k = b.gamma.len();
+            out.segment_start = vecs("blades.start", &b.start, k, step)?;
+            out.segment_end = vecs("blades.end", &b.end, k, step)?;
+            if let Some(i) = b.gamma.iter().position(|g| !g.is_finite()) {
+                return Err(AeroError::BeamState(format!(
+                    "step {step}: particles.blades.gamma of segment {i} is non-finite"
+                )));
+            }
+            if !(b.core_radius.is_finite() && b.core_radius >= 0.0) {
+                return Err(AeroError::BeamState(format!(
+                    "step {step}: particles.blades.core_radius is {}",
+                    b.core_radius
+                )));
+            }
+            out.segment_gamma = b.gamma.clone();
+            out.segment_core = b.core_radius;
+        }
+        Ok(out)
+    }
+
+    /// True when there is nothing to induce.
+    pub fn is_empty(&self) -> bool {
+        self.particle_position.is_empty() && self.segment_gamma.is_empty()
+    }
+
+    /// Velocity induced at `p` by every particle and blade segment.
+    pub fn velocity(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        let mut v = Vector3::zeros();
+        for i in 0..self.particle_position.len() {
+            v += particle_velocity(p, &self.particle_position[i], &self.particle_strength[i], self.particle_sigma[i]);
+        }
+        for i in 0..self.segment_gamma.len() {
+            v += segment_velocity(p, &self.segment_start[i], &self.segment_end[i], self.segment_core)
+                * self.segment_gamma[i];
+        }
+        v
+    }
+}

@@ -1,0 +1,336 @@
+//! Vortex-lattice model against analytic and reference results.
+
+mod common;
+
+use aero_node::beam::{BeamGeometry, BeamMotion};
+use aero_node::config::AeroConfig;
+use aero_node::uvlm::{ExternalInduction, UvlmModel, UvlmStepResult};
+use nalgebra::{UnitQuaternion, Vector3};
+use std::f64::consts::PI;
+
+const RHO: f64 = 1.225;
+
+fn no_files(p: &str) -> aero_node::Result<String> {
+    Err(aero_node::AeroError::MissingFile(p.to_string()))
+}
+
+/// Beam nodes along y from −b/2 to +b/2 with cosine spacing (N elements).
+fn cosine_beam(n: usize, span: f64) -> BeamGeometry {
+    let pts: Vec<Vector3<f64>> = (0..=n)
+        .map(|k| Vector3::new(0.0, -0.5 * span * (PI * k as f64 / n as f64).cos(), 0.0))
+        .collect();
+    BeamGeometry::from_points(&pts)
+}
+
+fn uniform_beam(n: usize, span: f64) -> BeamGeometry {
+    let pts: Vec<Vector3<f64>> = (0..=n)
+        .map(|k| Vector3::new(0.0, -0.5 * span + span * k as f64 / n as f64, 0.0))
+        .collect();
+    BeamGeometry::from_points(&pts)
+}
+
+fn model(cfg: &str, g: &BeamGeometry, u: Vector3<f64>, dt: f64) -> UvlmModel {
+    let cfg = AeroConfig::from_toml(cfg).expect("config");
+    UvlmModel::new(&cfg, g.clone(), u, RHO, dt, &no_files).expect("model")
+}
+
+fn nodes_list(n: usize) -> String {
+    let v: Vec<String> = (0..=n).map(|k| k.to_string()).collect();
+    format!("[{}]", v.join(", "))
+}
+
+/// Lift (normal to the free stream, in the x–z plane) and drag of a result.
+fn lift_drag(r: &UvlmStepResult, u: &Vector3<f64>) -> (f64, f64) {
+    let d = u.normalize();
+    let l = Vector3::new(-d.z, 0.0, d.x);
+    (r.total_force.dot(&l), r.total_force.dot(&d))
+}
+
+/// Flat rectangular wing, aspect ratio 10⁴ (2-D limit): lift slope within 1 % of 2π per rad.
+/// ref: shared/reference/benchmarks.md §7 (thin-aerofoil limit of the lift slope); tolerance 1 %.
+#[test]
+fn high_aspect_ratio_lift_slope() {
+    let (c, ar) = (1.0, 1.0e4);
+    let n = 16;
+    let g = cosine_beam(n, ar * c);
+    let cfg = format!(
+        "[[surfaces]]\nname = \"w\"\nnodes = {}\nchord = {c}\nelastic_axis = 0.25\nchordwise_panels = 4\n",
+        nodes_list(n)
+    );
+    let alpha = 1f64.to_radians();
+    let u = Vector3::new(alpha.cos(), 0.0, alpha.sin()) * 10.0;
+    let mut m = model(&cfg, &g, u, 0.01);
+    let r = m.steady(&BeamMotion::at_rest(&g)).expect("steady");
+    let (l, _) = lift_drag(&r, &u);
+    let cla = l / (0.5 * RHO * 100.0 * ar * c * c) / alpha;
+    println!("AR 1e4: C_Lα = {cla:.5}/rad, 2π = {:.5}, error {:.3} %", 2.0 * PI, 100.0 * (cla / (2.0 * PI) - 1.0));
+    assert!((cla / (2.0 * PI) - 1.0).abs() < 0.01);
+}
+
+/// Elliptic planform, AR 8: C_Lα within 2 % of 2π·AR/(AR + 2) and induced drag within 3 % of
+/// C_L²/(π·AR) (Prandtl lifting-line theory, elliptic loading).
+/// ref: analytic (lifting-line theory; shared/reference/benchmarks.md §7 for the lattice set-up);
+/// tolerances 2 % and 3 %.
+#[test]
+fn elliptic_wing_lift_slope_and_induced_drag() {
+    let (b, ar) = (8.0, 8.0);
+    // S = π·b·c0/4 = b²/AR.
+    let c0 = 4.0 * b / (PI * ar);
+    let n = 40;
+    let g = cosine_beam(n, b);
+    let chords: Vec<String> = g
+        .position
+        .iter()
+        .map(|p| {
+            let e = (1.0 - (2.0 * p.y / b).powi(2)).max(0.0).sqrt();
+            format!("{}", (c0 * e).max(1e-3 * c0))
+        })
+        .collect();
+    let cfg = format!(
+        "[[surfaces]]\nname = \"w\"\nnodes = {}\nchord = [{}]\nelastic_axis = 0.25\nchordwise_panels = 1\n",
+        nodes_list(n),
+        chords.join(", ")
+    );
+    let alpha = 2f64.to_radians();
+    let u = Vector3::new(alpha.cos(), 0.0, alpha.sin()) * 10.0;
+    let mut m = model(&cfg, &g, u, 0.01);
+    let r = m.steady(&BeamMotion::at_rest(&g)).expect("steady");
+    let (l, d) = lift_drag(&r, &u);
+    let s = b * b / ar;
+    let q = 0.5 * RHO * 100.0;
+    let cl = l / (q * s);
+    let cd = d / (q * s);
+    let cla = cl / alpha;
+    let cla_ref = 2.0 * PI * ar / (ar + 2.0);
+    let cdi_ref = cl * cl / (PI * ar);
+    println!("elliptic AR 8: C_Lα = {cla:.4} vs {cla_ref:.4} ({:+.2} %); C_Di = {cd:.6} vs C_L²/(πAR) = {cdi_ref:.6} ({:+.2} %)",
+        100.0 * (cla / cla_ref - 1.0), 100.0 * (cd / cdi_ref - 1.0));
+    assert!((cla / cla_ref - 1.0).abs() < 0.02);
+    assert!((cd / cdi_ref - 1.0).abs() < 0.03);
+}
+
+/// R. T. Jones's approximation of Wagner's function, φ(s) = 1 − 0.165e^(−0.0455s) − 0.335e^(−0.3s).
+/// ref: shared/reference/benchmarks.md §5.
+fn wagner(s: f64) -> f64 {
+    1.0 - 0.165 * (-0.0455 * s).exp() - 0.335 * (-0.3 * s).exp()
+}
+
+/// Jones's approximation of Küssner's function.
+/// ref: shared/reference/benchmarks.md §5.
+fn kussner(s: f64) -> f64 {
+    1.0 - 0.236 * (-0.058 * s).exp() - 0.513 * (-0.364 * s).exp() - 0.171 * (-2.42 * s).exp()
+}
+
+/// Impulsively started flat plate (high AR): C_L(s)/(2πα) within 2 % of Wagner's φ(s) for s > 2.
+/// ref: shared/reference/benchmarks.md §5 (Wagner, Jones approximation); tolerance 2 %.
+#[test]
+fn wagner_impulsive_start() {
+    let (c, uinf, mc) = (1.0, 10.0, 8usize);
+    let n = 4;
+    let g = uniform_beam(n, 1.0e4 * c);
+    let dt = c / (mc as f64 * uinf);
+    let s_end = 20.0;
+    let steps = (s_end * c / (2.0 * uinf * dt)).ceil() as usize;
+    let cfg = format!(
+        "[uvlm]\nstart = \"impulsive\"\nwake_rows = {}\n[[surfaces]]\nname = \"w\"\nnodes = {}\nchord = {c}\nchordwise_panels = {mc}\n",
+        steps + 2,
+        nodes_list(n)
+    );
+    let alpha = 1f64.to_radians();
+    let u = Vector3::new(alpha.cos(), 0.0, alpha.sin()) * uinf;
+    let mut m = model(&cfg, &g, u, dt);
+    let rest = BeamMotion::at_rest(&g);
+    let ext = ExternalInduction::default();
+    m.initial(&rest, &ext).expect("initial");
+    let area = 1.0e4 * c * c;
+    let mut worst: f64 = 0.0;
+    for k in 0..steps {
+        let r = m.step(&rest, k as f64 * dt, dt, &ext).expect("step");
+        let (l, _) = lift_drag(&r, &u);
+        let ratio = l / (0.5 * RHO * uinf * uinf * area) / (2.0 * PI * alpha);
+        // The flow starts one step before t0 (impulsive start): time since start (k+1)·dt.
+        let s = 2.0 * uinf * (k + 1) as f64 * dt / c;
+        if s > 2.0 {
+            let err = ratio / wagner(s) - 1.0;
+            worst = worst.max(err.abs());
+            if k % 16 == 15 {
+                println!("s = {s:5.2}: C_L/2πα = {ratio:.4}, Wagner {:.4} ({:+.2} %)", wagner(s), 100.0 * err);
+            }
+        }
+    }
+    println!("Wagner: worst error for s > 2: {:.2} %", 100.0 * worst);
+    assert!(worst < 0.02);
+}
+
+/// Theodorsen lift per unit span for z = z0·e^{iωt} (up) and α = α0·e^{iωt} (nose up) about the
+/// axis at a semichords aft of mid-chord (Theodorsen 1935; Bisplinghoff et al. eq. 5-311):
+///   L = πρb²(ḧ + Uα̇ − baα̈) + 2πρUbC(k)[ḣ + Uα + b(½ − a)α̇],  h = −z (down positive).
+fn theodorsen_lift(rho: f64, u: f64, b: f64, a: f64, omega: f64, z0: f64, a0: f64, ck: (f64, f64)) -> (f64, f64) {
+    // Complex arithmetic on (re, im).
+    let mul = |x: (f64, f64), y: (f64, f64)| (x.0 * y.0 - x.1 * y.1, x.0 * y.1 + x.1 * y.0);
+    let iw = (0.0, omega);
+    let h = (-z0, 0.0);
+    let al = (a0, 0.0);
+    let hd = mul(iw, h);
+    let hdd = mul(iw, hd);
+    let ad = mul(iw, al);
+    let add = mul(iw, ad);
+    let nc = (
+        PI * rho * b * b * (hdd.0 + u * ad.0 - b * a * add.0),
+        PI * rho * b * b * (hdd.1 + u * ad.1 - b * a * add.1),
+    );
+    let q = (hd.0 + u * al.0 + b * (0.5 - a) * ad.0, hd.1 + u * al.1 + b * (0.5 - a) * ad.1);
+    let circ = mul(ck, q);
+    (nc.0 + 2.0 * PI * rho * u * b * circ.0, nc.1 + 2.0 * PI * rho * u * b * circ.1)
+}
+
+/// C(k) from the reference table.
+/// ref: shared/reference/benchmarks.md §6 (benchmarks/theodorsen_C.csv).
+fn theodorsen_c(k: f64) -> (f64, f64) {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/theodorsen_C.csv"))
+        .expect("theodorsen table");
+    for line in text.lines().skip(1) {
+        let f: Vec<f64> = line.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+        if f.len() >= 3 && (f[0] - k).abs() < 1e-9 {
+            return (f[1], f[2]);
+        }
+    }
+    panic!("k = {k} not in the table");
+}
+
+/// Harmonic motion of a rigid high-AR plate: returns the simulated and Theodorsen lift per span
+/// (amplitude, phase in degrees) over the last full period.
+fn harmonic(k_red: f64, plunge: bool) -> ((f64, f64), (f64, f64)) {
+    let (c, uinf, mc) = (1.0, 10.0, 8usize);
+    let b = 0.5 * c;
+    let ea = 0.25; // pitch axis at the quarter chord: a = 2·0.25 − 1 = −0.5
+    let n = 4;
+    let span = 1.0e4 * c;
+    let g = uniform_beam(n, span);
+    let omega = k_red * uinf / b;
+    let period = 2.0 * PI / omega;
+    let dt = c / (mc as f64 * uinf);
+    let spp = (period / dt).round() as usize;
+    let cycles = if k_red < 0.3 { 3 } else { 5 };
+    let steps = cycles * spp;
+    let cfg = format!(
+        "[uvlm]\nwake_rows = {}\n[[surfaces]]\nname = \"w\"\nnodes = {}\nchord = {c}\nelastic_axis = {ea}\nchordwise_panels = {mc}\n",
+        steps.min(2 * spp + 40),
+        nodes_list(n)
+    );
+    let u = Vector3::new(uinf, 0.0, 0.0);
+    let mut m = model(&cfg, &g, u, dt);
+    let ext = ExternalInduction::default();
+    m.initial(&BeamMotion::at_rest(&g), &ext).expect("initial");
+    let (z0, a0) = if plunge { (0.01 * c, 0.0) } else { (0.0, 1f64.to_radians()) };
+    let mut hist = vec![];
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let (s, co) = (omega * t).sin_cos();
+        let mut mo = BeamMotion::at_rest(&g);
+        for i in 0..mo.len() {
+            mo.position[i].z = z0 * s;
+            mo.velocity[i].z = z0 * omega * co;
+            mo.orientation[i] = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), a0 * s);
+            mo.angular_velocity[i].y = a0 * omega * co;
+        }
+        let r = m.step(&mo, t, dt, &ext).expect("step");
+        hist.push((t, r.total_force.z / span));
+    }
+    // Least-squares fit of L = A sin ωt + B cos ωt + C over the last period.
+    let last = &hist[hist.len() - spp..];
+    let (mut ss, mut sc, mut cc, mut s1, mut c1, mut nn) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut ls, mut lc, mut l1) = (0.0, 0.0, 0.0);
+    for (t, l) in last {
+        let (s, co) = (omega * t).sin_cos();
+        ss += s * s;
+        sc += s * co;
+        cc += co * co;
+        s1 += s;
+        c1 += co;
+        nn += 1.0;
+        ls += l * s;
+        lc += l * co;
+        l1 += l;
+    }
+    let a = nalgebra::Matrix3::new(ss, sc, s1, sc, cc, c1, s1, c1, nn);
+    let x = a.lu().solve(&Vector3::new(ls, lc, l1)).expect("fit");
+    // L = Re(L̂ e^{iωt}) = Re(L̂)cos − Im(L̂) sin → L̂ = B − iA.
+    let sim = (x[1], -x[0]);
+    let th = theodorsen_lift(RHO, uinf, b, 2.0 * ea - 1.0, omega, z0, a0, theodorsen_c(k_red));
+    let polar = |z: (f64, f64)| ((z.0 * z.0 + z.1 * z.1).sqrt(), z.1.atan2(z.0).to_degrees());
+    (polar(sim), polar(th))
+}
+
+fn check_harmonic(k: f64, plunge: bool) {
+    let (sim, th) = harmonic(k, plunge);
+    let mut dphi = sim.1 - th.1;
+    while dphi > 180.0 {
+        dphi -= 360.0;
+    }
+    while dphi < -180.0 {
+        dphi += 360.0;
+    }
+    println!(
+        "{} k = {k}: |L| = {:.5} vs Theodorsen {:.5} ({:+.2} %); phase {:.2}° vs {:.2}° (Δ {:+.2}°)",
+        if plunge { "plunge" } else { "pitch" },
+        sim.0, th.0, 100.0 * (sim.0 / th.0 - 1.0), sim.1, th.1, dphi
+    );
+    assert!((sim.0 / th.0 - 1.0).abs() < 0.03);
+    assert!(dphi.abs() < 3.0);
+}
+
+/// Harmonic plunge at k = 0.1 and 0.5: lift amplitude within 3 % and phase within 3° of
+/// Theodorsen's. ref: shared/reference/benchmarks.md §6 (C(k) table); tolerances 3 %, 3°.
+#[test]
+fn theodorsen_plunge() {
+    check_harmonic(0.1, true);
+    check_harmonic(0.5, true);
+}
+
+/// Harmonic pitch about the quarter chord at k = 0.1 and 0.5: lift amplitude within 3 % and
+/// phase within 3° of Theodorsen's. ref: shared/reference/benchmarks.md §6; tolerances 3 %, 3°.
+#[test]
+fn theodorsen_pitch() {
+    check_harmonic(0.1, false);
+    check_harmonic(0.5, false);
+}
+
+/// Sharp-edged gust entering at the leading edge: C_L/(2π·w/U) within 3 % of Küssner's ψ(s) for
+/// s > 2. ref: shared/reference/benchmarks.md §5 (Küssner, Jones approximation); tolerance 3 %.
+#[test]
+fn kussner_sharp_edged_gust() {
+    let (c, uinf, mc) = (1.0, 10.0, 8usize);
+    let n = 4;
+    let span = 1.0e4 * c;
+    let g = uniform_beam(n, span);
+    let dt = c / (mc as f64 * uinf);
+    let steps = (20.0 * c / (2.0 * uinf * dt)).ceil() as usize;
+    let w = 0.01 * uinf;
+    // Elastic axis at the quarter chord: the LE is at x = −0.25c.
+    let cfg = format!(
+        "[uvlm]\nwake_rows = {}\n[gust]\nshape = \"sharp-edged\"\namplitude = {w}\nx0 = {}\n[[surfaces]]\nname = \"w\"\nnodes = {}\nchord = {c}\nelastic_axis = 0.25\nchordwise_panels = {mc}\n",
+        steps + 2, -0.25 * c, nodes_list(n)
+    );
+    let u = Vector3::new(uinf, 0.0, 0.0);
+    let mut m = model(&cfg, &g, u, dt);
+    let rest = BeamMotion::at_rest(&g);
+    let ext = ExternalInduction::default();
+    m.initial(&rest, &ext).expect("initial");
+    let mut worst: f64 = 0.0;
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let r = m.step(&rest, t, dt, &ext).expect("step");
+        let ratio = r.total_force.z / (0.5 * RHO * uinf * uinf * span * c) / (2.0 * PI * w / uinf);
+        let s = 2.0 * uinf * t / c;
+        if s > 2.0 {
+            let err = ratio / kussner(s) - 1.0;
+            worst = worst.max(err.abs());
+            if k % 16 == 0 {
+                println!("s = {s:5.2}: C_L/(2π w/U) = {ratio:.4}, Küssner {:.4} ({:+.2} %)", kussner(s), 100.0 * err);
+            }
+        }
+    }
+    println!("Küssner: worst error for s > 2: {:.2} %", 100.0 * worst);
+    assert!(worst < 0.03);
+}

@@ -1,0 +1,178 @@
+//! `slipstream info FILE`: what a recording holds.
+
+use anyhow::Result;
+use recordings::Recording;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Per-channel statistics.
+#[derive(Debug, Default, serde::Serialize)]
+pub struct ChannelStats {
+    pub topic: String,
+    pub schema: String,
+    pub messages: u64,
+    pub bytes: u64,
+    pub first_time_s: f64,
+    pub last_time_s: f64,
+    /// Messages per simulated second.
+    pub rate_hz: f64,
+}
+
+#[derive(Debug, serde::Serialize)]
+pub struct Info {
+    pub path: String,
+    pub file_bytes: u64,
+    pub messages: u64,
+    pub start_time_s: f64,
+    pub end_time_s: f64,
+    pub run_id: Option<String>,
+    pub protocol_version: Option<String>,
+    /// role → model.
+    pub nodes: BTreeMap<String, NodeInfo>,
+    pub channels: Vec<ChannelStats>,
+    /// role → steps at which a state checkpoint is recorded.
+    pub checkpoints: BTreeMap<String, Vec<u64>>,
+    pub attachments: Vec<String>,
+    pub truncated: Option<String>,
+}
+
+#[derive(Debug, serde::Serialize)]
+pub struct NodeInfo {
+    pub model: String,
+    pub version: String,
+    pub host: String,
+}
+
+pub fn info(path: &Path) -> Result<Info> {
+    let rec = Recording::open(path)?;
+    let mut stats: BTreeMap<u16, ChannelStats> = BTreeMap::new();
+    for m in &rec.messages {
+        let s = stats.entry(m.channel).or_insert_with(|| {
+            let ch = rec.channels.get(&m.channel);
+            ChannelStats {
+                topic: ch.map(|c| c.topic.clone()).unwrap_or_default(),
+                schema: ch.map(|c| c.schema.clone()).unwrap_or_default(),
+                first_time_s: m.log_time as f64 * 1e-9,
+                ..Default::default()
+            }
+        });
+        s.messages += 1;
+        s.bytes += m.data.len() as u64;
+        s.last_time_s = m.log_time as f64 * 1e-9;
+    }
+    for s in stats.values_mut() {
+        let span = s.last_time_s - s.first_time_s;
+        s.rate_hz = if span > 0.0 {
+            (s.messages.saturating_sub(1)) as f64 / span
+        } else {
+            0.0
+        };
+    }
+    let meta = rec.metadata_named(recordings::RUN_METADATA);
+    let mut nodes = BTreeMap::new();
+    if let Some(meta) = meta {
+        for (k, v) in meta {
+            if let Some(role) = k
+                .strip_prefix("node.")
+                .and_then(|r| r.strip_suffix(".model"))
+            {
+                let get = |f: &str| {
+                    meta.get(&format!("node.{role}.{f}"))
+                        .cloned()
+                        .unwrap_or_default()
+                };
+                nodes.insert(
+                    role.to_string(),
+                    NodeInfo {
+                        model: v.clone(),
+                        version: get("version"),
+                        host: get("host"),
+                    },
+                );
+            }
+        }
+    }
+    let mut checkpoints: BTreeMap<String, Vec<u64>> = BTreeMap::new();
+    for (ch, c) in &rec.channels {
+        if let Some(role) = c.topic.strip_suffix("/save/reply") {
+            for m in rec.messages.iter().filter(|m| m.channel == *ch) {
+                if let Ok(ack) = <schemas::v1::Ack as prost::Message>::decode(m.data.as_slice()) {
+                    if let Some(snap) = ack.snapshot {
+                        checkpoints.entry(role.into()).or_default().push(snap.step);
+                    }
+                }
+            }
+        }
+    }
+    let times = rec.messages.iter().map(|m| m.log_time as f64 * 1e-9);
+    Ok(Info {
+        path: path.display().to_string(),
+        file_bytes: rec.file_size,
+        messages: rec.messages.len() as u64,
+        start_time_s: times.clone().fold(f64::INFINITY, f64::min).min(f64::MAX),
+        end_time_s: times.fold(0.0, f64::max),
+        run_id: meta.and_then(|m| m.get("run_id").cloned()),
+        protocol_version: meta.and_then(|m| m.get("protocol_version").cloned()),
+        nodes,
+        channels: stats.into_values().collect(),
+        checkpoints,
+        attachments: rec.attachments.iter().map(|a| a.0.clone()).collect(),
+        truncated: rec.truncated.as_ref().map(|t| {
+            format!(
+                "read {} messages up to t = {} s, then: {}",
+                t.messages_read,
+                t.last_log_time.map_or(0.0, |l| l as f64 * 1e-9),
+                t.reason
+            )
+        }),
+    })
+}
+
+pub fn print(info: &Info) {
+    println!(
+        "recording  {} ({:.1} kB)",
+        info.path,
+        info.file_bytes as f64 / 1e3
+    );
+    if let Some(run) = &info.run_id {
+        println!("run        {run}");
+    }
+    if let Some(v) = &info.protocol_version {
+        println!("protocol   {v}");
+    }
+    println!(
+        "time       {:.6} s .. {:.6} s ({} messages)",
+        if info.messages > 0 {
+            info.start_time_s
+        } else {
+            0.0
+        },
+        info.end_time_s,
+        info.messages
+    );
+    for (role, n) in &info.nodes {
+        println!(
+            "node       {role:<10} model {:<14} version {:<8} host {}",
+            n.model, n.version, n.host
+        );
+    }
+    println!(
+        "{:<28} {:<32} {:>8} {:>12} {:>10}",
+        "channel", "schema", "messages", "bytes", "rate (Hz)"
+    );
+    for c in &info.channels {
+        println!(
+            "{:<28} {:<32} {:>8} {:>12} {:>10.2}",
+            c.topic, c.schema, c.messages, c.bytes, c.rate_hz
+        );
+    }
+    for (role, steps) in &info.checkpoints {
+        println!("checkpoints {role}: {} (steps {:?})", steps.len(), steps);
+    }
+    if !info.attachments.is_empty() {
+        println!("attachments {}", info.attachments.join(", "));
+    }
+    if let Some(t) = &info.truncated {
+        println!("TRUNCATED  {t}");
+    }
+}

@@ -1,0 +1,768 @@
+//! The master algorithm: join, describe, configure, step every node in lockstep
+//! and record every request and reply.
+
+use crate::case::{LoadedCase, PerturbationKind, Scheme, ROLES};
+use crate::launch;
+use anyhow::{anyhow, bail, Context, Result};
+use recordings::Recorder;
+use runtime::remote::{status, Liveliness, RemoteNode};
+use schemas::component::first_non_finite;
+use schemas::keys::{self, Direction, Verb};
+use schemas::v1;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// What `slipstream run` was asked to do.
+pub struct RunOptions {
+    pub out: PathBuf,
+    /// Endpoint to listen on, e.g. `tcp/127.0.0.1:7447`; `None`: a free local port.
+    pub listen: Option<String>,
+    /// Start no node: wait for every role to join.
+    pub no_spawn: bool,
+    /// Run id (default: case name + a random suffix).
+    pub run_id: Option<String>,
+    pub progress: bool,
+    /// Program that plays the roles whose case entry names no `command`
+    /// (default: this executable, as `slipstream node <role>`).
+    pub node_program: Option<PathBuf>,
+}
+
+/// What a finished run reports.
+#[derive(Debug)]
+pub struct RunSummary {
+    pub run_id: String,
+    pub steps: u64,
+    pub startup: Duration,
+    pub stepping: Duration,
+    /// Wall time of each coupled step, s.
+    pub step_times: Vec<f64>,
+    pub out: PathBuf,
+}
+
+/// The latest outputs of every node: the coupling data of the run.
+#[derive(Default, Clone)]
+struct Coupling {
+    beam: Option<v1::BeamState>,
+    aero: v1::Exchange,
+    propeller: v1::Exchange,
+}
+
+struct Node {
+    remote: RemoteNode,
+    description: v1::NodeDescription,
+}
+
+/// A run in progress.
+pub struct Run<'a> {
+    case: &'a LoadedCase,
+    run_id: String,
+    session: zenoh::Session,
+    nodes: BTreeMap<&'static str, Node>,
+    recorder: Recorder,
+    step_timeout: Duration,
+    coupling: Coupling,
+    step_times: Vec<f64>,
+    node_program: Option<PathBuf>,
+}
+
+fn new_run_id(name: &str) -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    let mix = (nanos as u64) ^ ((std::process::id() as u64) << 32);
+    let clean: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    format!("{clean}-{:08x}", (mix ^ (mix >> 29)) as u32)
+}
+
+/// Run `case` to the end, recording to `opts.out`.
+pub fn run(case: &LoadedCase, opts: &RunOptions) -> Result<RunSummary> {
+    let started = Instant::now();
+    let run_id = opts
+        .run_id
+        .clone()
+        .unwrap_or_else(|| new_run_id(&case.case.run.name));
+    if run_id.contains(['/', '*', '$', '?', '#']) {
+        bail!("run id `{run_id}` may not contain / * $ ? #");
+    }
+    let listen = match &opts.listen {
+        Some(l) => l.clone(),
+        None => format!(
+            "tcp/127.0.0.1:{}",
+            runtime::session::free_port("127.0.0.1")?
+        ),
+    };
+    let connect = listen
+        .replace("0.0.0.0", "127.0.0.1")
+        .replace("[::]", "[::1]");
+    let session = runtime::session::open(
+        &runtime::session::Endpoints {
+            connect: vec![],
+            listen: vec![listen.clone()],
+        },
+        None,
+    )
+    .with_context(|| format!("listening on {listen}"))?;
+    let _token = session
+        .liveliness()
+        .declare_token(keys::alive(&run_id, "coordinator"))
+        .wait()
+        .map_err(|e| anyhow!("declaring the coordinator token: {e}"))?;
+    let (liveliness, _guard) = Liveliness::watch(&session, &run_id)?;
+    let recorder = Recorder::create(&opts.out)?;
+    eprintln!(
+        "slipstream: run {run_id}, listening on {listen}, recording {}",
+        opts.out.display()
+    );
+
+    let mut run = Run {
+        case,
+        run_id: run_id.clone(),
+        session: session.clone(),
+        nodes: BTreeMap::new(),
+        recorder,
+        step_timeout: Duration::from_secs_f64(case.case.run.step_timeout_s),
+        coupling: Coupling::default(),
+        step_times: Vec::new(),
+        node_program: opts.node_program.clone(),
+    };
+    let result = run
+        .start(&liveliness, &connect, &listen, opts.no_spawn)
+        .and_then(|()| {
+            let startup = started.elapsed();
+            let t = Instant::now();
+            run.step_all(opts.progress)?;
+            Ok((startup, t.elapsed()))
+        });
+    match result {
+        Ok((startup, stepping)) => {
+            run.terminate("run complete");
+            let out = run.recorder.finish()?;
+            let _ = session.close().wait();
+            Ok(RunSummary {
+                run_id,
+                steps: case.steps(),
+                startup,
+                stepping,
+                step_times: std::mem::take(&mut run.step_times),
+                out,
+            })
+        }
+        Err(e) => {
+            run.abort();
+            let out = run.recorder.path().to_path_buf();
+            // Finishing the recording keeps everything recorded so far readable.
+            if let Err(fe) = run.recorder.finish() {
+                eprintln!("slipstream: also failed to finish {}: {fe}", out.display());
+            }
+            let _ = session.close().wait();
+            Err(e.context(format!(
+                "run {run_id} failed (recording kept: {})",
+                out.display()
+            )))
+        }
+    }
+}
+
+impl Run<'_> {
+    fn roles(&self) -> Vec<&'static str> {
+        ROLES
+            .into_iter()
+            .filter(|r| self.case.case.nodes.contains_key(*r))
+            .collect()
+    }
+
+    /// Spawn or wait for every node, describe, check, configure.
+    fn start(
+        &mut self,
+        liveliness: &Liveliness,
+        connect: &str,
+        listen: &str,
+        no_spawn: bool,
+    ) -> Result<()> {
+        let join_timeout = Duration::from_secs_f64(self.case.case.run.join_timeout_s);
+        let mut pending = Vec::new();
+        for role in self.roles() {
+            let spec = &self.case.case.nodes[role];
+            let mut remote =
+                RemoteNode::new(self.session.clone(), liveliness.clone(), &self.run_id, role);
+            if no_spawn || spec.remote {
+                eprintln!(
+                    "slipstream: waiting for the {role} node: {}",
+                    launch::remote_hint(role, &self.run_id, listen)
+                );
+            } else {
+                let cmd = launch::node_command(
+                    role,
+                    spec.command.as_deref(),
+                    self.node_program.as_deref(),
+                )?;
+                remote.child = Some(launch::spawn(role, &cmd, &self.run_id, connect)?);
+            }
+            pending.push((role, remote));
+        }
+        for (role, mut remote) in pending {
+            let joined = remote.wait_alive(join_timeout);
+            self.nodes.insert(
+                role,
+                Node {
+                    remote,
+                    description: v1::NodeDescription::default(),
+                },
+            );
+            joined?;
+        }
+        self.describe_all()?;
+        self.configure_all()
+    }
+
+    fn record<M: prost::Message + prost::Name>(
+        &mut self,
+        role: &str,
+        verb: Verb,
+        dir: Direction,
+        t: f64,
+        msg: &M,
+    ) -> Result<()> {
+        self.recorder
+            .write(&keys::topic(role, verb, dir), t, msg)
+            .map_err(Into::into)
+    }
+
+    fn node(&mut self, role: &str) -> Result<&mut Node> {
+        self.nodes
+            .get_mut(role)
+            .ok_or_else(|| anyhow!("no {role} node in this run"))
+    }
+
+    fn describe_all(&mut self) -> Result<()> {
+        let t0 = self.case.case.run.t0;
+        let timeout = Duration::from_secs_f64(self.case.case.run.configure_timeout_s);
+        for role in self.roles() {
+            let req = v1::DescribeRequest {
+                run_id: self.run_id.clone(),
+            };
+            self.record(role, Verb::Describe, Direction::Request, t0, &req)?;
+            let d: v1::NodeDescription =
+                self.node(role)?
+                    .remote
+                    .call(Verb::Describe, &req, timeout)?;
+            self.record(role, Verb::Describe, Direction::Reply, t0, &d)?;
+            let model = &self.case.case.nodes[role].model;
+            if d.protocol_version != schemas::PROTOCOL_VERSION {
+                bail!(
+                    "the {role} node speaks protocol version {}, this coordinator speaks {}: \
+                     use node and coordinator programs of the same release",
+                    d.protocol_version,
+                    schemas::PROTOCOL_VERSION
+                );
+            }
+            if d.role != role {
+                bail!(
+                    "the program started as the {role} node says it is a {} node",
+                    d.role
+                );
+            }
+            if !d.models.iter().any(|m| m == model) {
+                bail!(
+                    "the {role} node has no model `{model}` (asked for in [nodes.{role}]); it offers: {}",
+                    d.models.join(", ")
+                );
+            }
+        }
+        Ok(())
+    }
+
+    fn configure_all(&mut self) -> Result<()> {
+        let env = &self.case.case.environment;
+        let run = &self.case.case.run;
+        let timeout = Duration::from_secs_f64(run.configure_timeout_s);
+        let mut initial = v1::Exchange::default();
+        let mut order = vec!["structure"];
+        order.extend(self.roles().into_iter().filter(|r| *r != "structure"));
+        for role in order {
+            let spec = &self.case.case.nodes[role];
+            let files = self
+                .case
+                .referenced_files(role)?
+                .into_iter()
+                .map(|(path, content)| v1::CaseFile { path, content })
+                .collect();
+            let req = v1::ConfigureRequest {
+                run_id: self.run_id.clone(),
+                role: role.into(),
+                model: spec.model.clone(),
+                config_toml: toml::to_string(&spec.config)?,
+                files,
+                t0: run.t0,
+                dt: run.dt,
+                steps: self.case.steps(),
+                gravity: env.gravity.to_vec(),
+                freestream: env.freestream.to_vec(),
+                air_density: env.air_density,
+                initial_inputs: (role != "structure").then(|| initial.clone()),
+            };
+            self.record(role, Verb::Configure, Direction::Request, run.t0, &req)?;
+            let reply: v1::ConfigureReply =
+                self.node(role)?
+                    .remote
+                    .call(Verb::Configure, &req, timeout)?;
+            self.record(role, Verb::Configure, Direction::Reply, run.t0, &reply)?;
+            if status(reply.status) != v1::Status::Ok {
+                bail!(
+                    "the {role} node refused its configuration: {}",
+                    reply.message
+                );
+            }
+            let outputs = reply.outputs.unwrap_or_default();
+            if let Some(bad) = first_non_finite(&outputs) {
+                bail!("the {role} node's initial outputs are not finite: {bad}");
+            }
+            if role == "structure" {
+                if outputs.beam_state.is_none() {
+                    bail!("the structure node's initial outputs have no beam_state");
+                }
+                initial.beam_state = outputs.beam_state.clone();
+            }
+            self.node(role)?.description = reply.description.unwrap_or_default();
+            self.coupling_init(role, outputs);
+        }
+        self.check_interfaces()?;
+        self.write_run_metadata()
+    }
+
+    fn coupling_init(&mut self, role: &str, outputs: v1::Exchange) {
+        let c = &mut self.coupling;
+        match role {
+            "structure" => c.beam = outputs.beam_state,
+            "aero" => c.aero = outputs,
+            _ => c.propeller = outputs,
+        }
+    }
+
+    /// Every input a node reads that another node writes must have the same shape on both sides.
+    fn check_interfaces(&self) -> Result<()> {
+        for (reader, node) in &self.nodes {
+            for input in &node.description.inputs {
+                if input.shape.is_empty() {
+                    continue;
+                }
+                for (writer, other) in &self.nodes {
+                    if writer == reader {
+                        continue;
+                    }
+                    let Some(out) = other
+                        .description
+                        .outputs
+                        .iter()
+                        .find(|o| o.name == input.name)
+                    else {
+                        continue;
+                    };
+                    if !out.shape.is_empty() && out.shape != input.shape {
+                        bail!(
+                            "interface mismatch: the {reader} node ({}) reads {} with shape {:?}, \
+                             but the {writer} node ({}) writes it with shape {:?}",
+                            node.description.model,
+                            input.name,
+                            input.shape,
+                            other.description.model,
+                            out.shape
+                        );
+                    }
+                    if !out.unit.is_empty() && !input.unit.is_empty() && out.unit != input.unit {
+                        bail!(
+                            "interface mismatch: the {reader} node reads {} in {}, the {writer} node writes it in {}",
+                            input.name,
+                            input.unit,
+                            out.unit
+                        );
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn write_run_metadata(&mut self) -> Result<()> {
+        let mut meta = BTreeMap::new();
+        meta.insert("run_id".into(), self.run_id.clone());
+        meta.insert("case".into(), self.case.text.clone());
+        meta.insert("case_path".into(), self.case.path.display().to_string());
+        meta.insert(
+            "protocol_version".into(),
+            schemas::PROTOCOL_VERSION.to_string(),
+        );
+        meta.insert(
+            "coordinator_version".into(),
+            env!("CARGO_PKG_VERSION").into(),
+        );
+        meta.insert("coordinator_host".into(), runtime::serve::hostname());
+        meta.insert(
+            "scheme".into(),
+            format!("{:?}", self.case.case.run.scheme).to_lowercase(),
+        );
+        meta.insert("dt".into(), format!("{:e}", self.case.case.run.dt));
+        meta.insert("t0".into(), format!("{:e}", self.case.case.run.t0));
+        meta.insert("steps".into(), self.case.steps().to_string());
+        for (role, node) in &self.nodes {
+            let d = &node.description;
+            meta.insert(format!("node.{role}.model"), d.model.clone());
+            meta.insert(format!("node.{role}.version"), d.version.clone());
+            meta.insert(format!("node.{role}.host"), d.host.clone());
+            meta.insert(
+                format!("node.{role}.description"),
+                describe_json(d).to_string(),
+            );
+        }
+        self.recorder.metadata(recordings::RUN_METADATA, meta)?;
+        let case_name = self
+            .case
+            .path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "case.toml".into());
+        self.recorder
+            .attach(&case_name, "application/toml", self.case.text.as_bytes())?;
+        for role in self.roles() {
+            for (path, data) in self.case.referenced_files(role)? {
+                self.recorder.attach(
+                    &format!("{role}/{path}"),
+                    "application/octet-stream",
+                    &data,
+                )?;
+            }
+        }
+        self.recorder.flush()?;
+        Ok(())
+    }
+
+    /// Take every step from t0 to t_end.
+    fn step_all(&mut self, progress: bool) -> Result<()> {
+        let steps = self.case.steps();
+        let bar = if progress {
+            indicatif::ProgressBar::new(steps)
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} {msg} [{bar:40}] step {pos}/{len} ({per_sec}, eta {eta})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        bar.set_message(self.case.case.run.name.clone());
+        let every = self.case.case.run.checkpoint_every;
+        for k in 0..steps {
+            let t = Instant::now();
+            match self.case.case.run.scheme {
+                Scheme::GaussSeidel => self.step_gauss_seidel(k)?,
+                Scheme::Jacobi => self.step_jacobi(k)?,
+            }
+            if every > 0 && (k + 1) % every == 0 {
+                self.checkpoint(k + 1)?;
+            }
+            self.step_times.push(t.elapsed().as_secs_f64());
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        Ok(())
+    }
+
+    fn request(&self, k: u64, inputs: v1::Exchange) -> v1::StepRequest {
+        v1::StepRequest {
+            run_id: self.run_id.clone(),
+            step: k,
+            t: self.case.time(k),
+            dt: self.case.case.run.dt,
+            iteration: 0,
+            inputs: Some(inputs),
+        }
+    }
+
+    fn aero_inputs(&self) -> v1::Exchange {
+        v1::Exchange {
+            beam_state: self.coupling.beam.clone(),
+            particles: self.coupling.propeller.particles.clone(),
+            ..Default::default()
+        }
+    }
+
+    fn propeller_inputs(&self) -> v1::Exchange {
+        v1::Exchange {
+            beam_state: self.coupling.beam.clone(),
+            vorticity: self.coupling.aero.vorticity.clone(),
+            ..Default::default()
+        }
+    }
+
+    /// Loads on the structure at step k: every node's loads plus the case's perturbations at t_k.
+    fn structure_inputs(&self, k: u64) -> v1::Exchange {
+        let t = self.case.time(k);
+        let mut loads: Vec<v1::NodalLoads> = self
+            .coupling
+            .aero
+            .loads
+            .iter()
+            .chain(&self.coupling.propeller.loads)
+            .cloned()
+            .collect();
+        for kind in [PerturbationKind::Dead, PerturbationKind::Follower] {
+            let active: Vec<_> = self
+                .case
+                .case
+                .perturbation
+                .iter()
+                .filter(|p| p.kind == kind && p.active(t))
+                .collect();
+            if active.is_empty() {
+                continue;
+            }
+            let (frame, load_kind) = match kind {
+                PerturbationKind::Dead => (v1::Frame::Body, v1::LoadKind::Dead),
+                PerturbationKind::Follower => (v1::Frame::NodeLocal, v1::LoadKind::Follower),
+            };
+            loads.push(v1::NodalLoads {
+                source: "perturbation".into(),
+                frame: frame as i32,
+                kind: load_kind as i32,
+                node: active.iter().map(|p| p.node).collect(),
+                force: active.iter().flat_map(|p| p.force).collect(),
+                moment: active.iter().flat_map(|p| p.moment).collect(),
+            });
+        }
+        v1::Exchange {
+            loads,
+            ..Default::default()
+        }
+    }
+
+    /// Send a step to `role` and wait (Gauss–Seidel).
+    fn step_node(&mut self, role: &'static str, req: v1::StepRequest) -> Result<v1::Exchange> {
+        let timeout = self.step_timeout;
+        self.record(role, Verb::Step, Direction::Request, req.t, &req)?;
+        let reply: v1::StepReply = self
+            .node(role)?
+            .remote
+            .call(Verb::Step, &req, timeout)
+            .with_context(|| format!("step {} (t = {} s)", req.step, req.t))?;
+        self.accept(role, &req, reply)
+    }
+
+    /// Record a step reply and check it: status, run, step, finite numbers.
+    fn accept(
+        &mut self,
+        role: &'static str,
+        req: &v1::StepRequest,
+        reply: v1::StepReply,
+    ) -> Result<v1::Exchange> {
+        self.record(role, Verb::Step, Direction::Reply, req.t, &reply)?;
+        let k = req.step;
+        match status(reply.status) {
+            v1::Status::Ok => {}
+            v1::Status::Discard => bail!(
+                "the {role} node discarded step {k} (t = {} s) and the {} scheme cannot retry it: {}",
+                req.t,
+                format!("{:?}", self.case.case.run.scheme).to_lowercase(),
+                reply.message
+            ),
+            _ => bail!("the {role} node failed at step {k} (t = {} s): {}", req.t, reply.message),
+        }
+        if reply.run_id != self.run_id || reply.step != k {
+            bail!(
+                "the {role} node answered step {k} of run {} with step {} of run {}",
+                self.run_id,
+                reply.step,
+                reply.run_id
+            );
+        }
+        let outputs = reply.outputs.unwrap_or_default();
+        if let Some(bad) = first_non_finite(&outputs) {
+            bail!(
+                "refused non-finite output of the {role} node at step {k} (t = {} s) on channel {}: {bad}",
+                req.t,
+                keys::topic(role, Verb::Step, Direction::Reply)
+            );
+        }
+        Ok(outputs)
+    }
+
+    fn step_gauss_seidel(&mut self, k: u64) -> Result<()> {
+        if self.nodes.contains_key("aero") {
+            let req = self.request(k, self.aero_inputs());
+            self.coupling.aero = self.step_node("aero", req)?;
+        }
+        if self.nodes.contains_key("propeller") {
+            let req = self.request(k, self.propeller_inputs());
+            self.coupling.propeller = self.step_node("propeller", req)?;
+        }
+        let req = self.request(k, self.structure_inputs(k));
+        let out = self.step_node("structure", req)?;
+        self.coupling.beam =
+            Some(out.beam_state.ok_or_else(|| {
+                anyhow!("the structure node's reply to step {k} has no beam_state")
+            })?);
+        Ok(())
+    }
+
+    /// Every node at once, each from the previous step's outputs.
+    fn step_jacobi(&mut self, k: u64) -> Result<()> {
+        let mut requests = Vec::new();
+        for role in self.roles() {
+            let inputs = match role {
+                "aero" => self.aero_inputs(),
+                "propeller" => self.propeller_inputs(),
+                _ => self.structure_inputs(k),
+            };
+            requests.push((role, self.request(k, inputs)));
+        }
+        let timeout = self.step_timeout;
+        let mut pending = Vec::new();
+        for (role, req) in requests {
+            self.record(role, Verb::Step, Direction::Request, req.t, &req)?;
+            let p = self.node(role)?.remote.send(Verb::Step, &req, timeout)?;
+            pending.push((role, req, p));
+        }
+        for (role, req, p) in pending {
+            let reply: v1::StepReply = self
+                .node(role)?
+                .remote
+                .wait(p)
+                .with_context(|| format!("step {} (t = {} s)", req.step, req.t))?;
+            let out = self.accept(role, &req, reply)?;
+            match role {
+                "aero" => self.coupling.aero = out,
+                "propeller" => self.coupling.propeller = out,
+                _ => {
+                    self.coupling.beam = Some(out.beam_state.ok_or_else(|| {
+                        anyhow!("the structure node's reply to step {k} has no beam_state")
+                    })?)
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Save every node that can into the recording: the run can resume at step `k`.
+    fn checkpoint(&mut self, k: u64) -> Result<()> {
+        let t = self.case.time(k);
+        let timeout = self.step_timeout;
+        for role in self.roles() {
+            let can = self.nodes[role]
+                .description
+                .capabilities
+                .as_ref()
+                .is_some_and(|c| c.can_save_state);
+            if !can {
+                continue;
+            }
+            let req = v1::SaveStateRequest {
+                run_id: self.run_id.clone(),
+                step: k,
+            };
+            self.record(role, Verb::Save, Direction::Request, t, &req)?;
+            let ack: v1::Ack = self.node(role)?.remote.call(Verb::Save, &req, timeout)?;
+            self.record(role, Verb::Save, Direction::Reply, t, &ack)?;
+            if status(ack.status) != v1::Status::Ok {
+                bail!(
+                    "the {role} node could not save its state at step {k}: {}",
+                    ack.message
+                );
+            }
+        }
+        self.recorder.flush()?;
+        Ok(())
+    }
+
+    /// Tell every node the run is over and let the processes exit.
+    fn terminate(&mut self, reason: &str) {
+        let req = v1::TerminateRequest {
+            run_id: self.run_id.clone(),
+            reason: reason.into(),
+        };
+        let t = self.case.case.run.t_end;
+        for role in self.roles() {
+            let _ = self.record(role, Verb::Terminate, Direction::Request, t, &req);
+            if let Some(node) = self.nodes.get_mut(role) {
+                match node
+                    .remote
+                    .call::<v1::Ack>(Verb::Terminate, &req, Duration::from_secs(2))
+                {
+                    Ok(ack) => {
+                        let _ = self.record(role, Verb::Terminate, Direction::Reply, t, &ack);
+                    }
+                    Err(e) => eprintln!("slipstream: terminating the {role} node: {e}"),
+                }
+            }
+        }
+        for node in self.nodes.values_mut() {
+            node.remote.reap(Duration::from_secs(2));
+        }
+    }
+
+    /// After a failure: end the nodes quickly, without waiting on a dead one.
+    fn abort(&mut self) {
+        let req = v1::TerminateRequest {
+            run_id: self.run_id.clone(),
+            reason: "the run failed".into(),
+        };
+        let mut pending = Vec::new();
+        for (role, node) in self.nodes.iter_mut() {
+            if let Ok(p) = node
+                .remote
+                .send(Verb::Terminate, &req, Duration::from_millis(300))
+            {
+                pending.push((*role, p));
+            }
+        }
+        for (role, p) in pending {
+            if let Some(node) = self.nodes.get_mut(role) {
+                let _ = node.remote.wait::<v1::Ack>(p);
+            }
+        }
+        for node in self.nodes.values_mut() {
+            node.remote.reap(Duration::from_millis(300));
+        }
+    }
+}
+
+/// A node description as JSON, for the metadata record and `slipstream info`.
+pub fn describe_json(d: &v1::NodeDescription) -> serde_json::Value {
+    let var = |v: &v1::Variable| {
+        serde_json::json!({
+            "name": v.name,
+            "shape": v.shape,
+            "frame": v1::Frame::try_from(v.frame).map(|f| f.as_str_name()).unwrap_or("?"),
+            "unit": v.unit,
+            "description": v.description,
+        })
+    };
+    let caps = d.capabilities.clone().unwrap_or_default();
+    serde_json::json!({
+        "role": d.role,
+        "model": d.model,
+        "version": d.version,
+        "protocol_version": d.protocol_version,
+        "host": d.host,
+        "pid": d.pid,
+        "capabilities": {
+            "can_save_state": caps.can_save_state,
+            "variable_step": caps.variable_step,
+            "deterministic": caps.deterministic,
+        },
+        "inputs": d.inputs.iter().map(var).collect::<Vec<_>>(),
+        "outputs": d.outputs.iter().map(var).collect::<Vec<_>>(),
+    })
+}

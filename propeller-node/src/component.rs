@@ -1,0 +1,403 @@
+//! The bus face of the propeller models: [`Factory`] builds a [`Component`] from a configure
+//! request (`model = "thrust-only"` or `"ll-vvp"`).
+
+use crate::error::PropellerError;
+use crate::files::CaseFiles;
+use crate::hub_loads::{hub_loads, nodal_loads, HubResult};
+use crate::kinematics::{node_motions, NodeMotion, Reference, V3};
+use crate::lattice::lattice_particles;
+use crate::ll_vvp::{LlVvp, LlVvpConfig, LlVvpState};
+use crate::vpm::particles::Particles;
+use crate::thrust_only::{ThrustOnly, ThrustOnlyConfig, ThrustOnlyState};
+use schemas::component::{check_finite, Component, ComponentError, ComponentFactory, StepOutput};
+use schemas::v1;
+
+/// Builds the propeller models (role "propeller").
+pub struct Factory;
+
+/// Model names.
+pub const THRUST_ONLY: &str = "thrust-only";
+pub const LL_VVP: &str = "ll-vvp";
+
+impl ComponentFactory for Factory {
+    fn role(&self) -> &'static str {
+        "propeller"
+    }
+
+    fn models(&self) -> Vec<&'static str> {
+        vec![THRUST_ONLY, LL_VVP]
+    }
+
+    fn configure(&self, req: &v1::ConfigureRequest) -> Result<Box<dyn Component>, ComponentError> {
+        let env = Environment::from_request(req)?;
+        let files = CaseFiles::from_request(req);
+        match req.model.as_str() {
+            THRUST_ONLY => {
+                let cfg: ThrustOnlyConfig = toml::from_str(&req.config_toml).map_err(|e| {
+                    ComponentError::Invalid(format!("propeller config (thrust-only): {e}"))
+                })?;
+                let model = ThrustOnly::new(&cfg, &files, env.reference, env.rho, env.freestream)?;
+                Ok(Box::new(ThrustOnlyComponent {
+                    model,
+                    t0: req.t0,
+                    initial: env.initial,
+                }))
+            }
+            LL_VVP => {
+                let cfg: LlVvpConfig = toml::from_str(&req.config_toml).map_err(|e| {
+                    ComponentError::Invalid(format!("propeller config (ll-vvp): {e}"))
+                })?;
+                let model = LlVvp::new(&cfg, &files, env.reference, env.rho, env.freestream, req.t0)?;
+                Ok(Box::new(LlVvpComponent {
+                    model,
+                    t0: req.t0,
+                    initial: env.initial,
+                }))
+            }
+            other => Err(ComponentError::Invalid(format!(
+                "propeller-node has no model `{other}` (it runs: {THRUST_ONLY}, {LL_VVP})"
+            ))),
+        }
+    }
+}
+
+/// What every model takes from the configure request.
+struct Environment {
+    reference: Reference,
+    /// Motion of the nodes in the structure's initial outputs.
+    initial: Vec<NodeMotion>,
+    rho: f64,
+    freestream: V3,
+}
+
+impl Environment {
+    fn from_request(req: &v1::ConfigureRequest) -> Result<Environment, ComponentError> {
+        check_finite("freestream", &req.freestream)?;
+        let freestream = match req.freestream.len() {
+            0 => V3::zeros(),
+            3 => V3::new(req.freestream[0], req.freestream[1], req.freestream[2]),
+            n => {
+                return Err(ComponentError::Invalid(format!(
+                    "freestream has {n} numbers, expected 3"
+                )))
+            }
+        };
+        if !(req.air_density.is_finite() && req.air_density > 0.0) {
+            return Err(ComponentError::Invalid(format!(
+                "air_density = {} must be positive",
+                req.air_density
+            )));
+        }
+        if !req.t0.is_finite() || !req.dt.is_finite() {
+            return Err(ComponentError::Invalid("t0 and dt must be finite".into()));
+        }
+        let bs = req
+            .initial_inputs
+            .as_ref()
+            .and_then(|x| x.beam_state.as_ref())
+            .ok_or_else(|| {
+                ComponentError::Invalid(
+                    "initial_inputs.beam_state is missing: the propeller needs the structure's initial outputs"
+                        .into(),
+                )
+            })?;
+        let reference = Reference::from_beam_state(bs)?;
+        let initial = node_motions(bs)?;
+        Ok(Environment {
+            reference,
+            initial,
+            rho: req.air_density,
+            freestream,
+        })
+    }
+}
+
+fn variable(name: &str, shape: Vec<u32>, unit: &str, description: &str) -> v1::Variable {
+    v1::Variable {
+        name: name.into(),
+        shape,
+        frame: v1::Frame::Body as i32,
+        unit: unit.into(),
+        description: description.into(),
+    }
+}
+
+fn describe(
+    model: &str,
+    nodes: usize,
+    props: usize,
+    load_entries: usize,
+    particles: u32,
+    reads_vorticity: bool,
+) -> v1::NodeDescription {
+    let mut inputs = vec![variable(
+        "beam_state",
+        vec![nodes as u32],
+        "m",
+        "motion of the beam nodes the hubs are attached to",
+    )];
+    if reads_vorticity {
+        inputs.push(variable(
+            "vorticity",
+            vec![],
+            "m^2/s",
+            "aero-node's lattice and wake (induced velocity on particles and blades)",
+        ));
+    }
+    v1::NodeDescription {
+        role: "propeller".into(),
+        model: model.into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        protocol_version: schemas::PROTOCOL_VERSION,
+        capabilities: Some(v1::Capabilities {
+            can_save_state: true,
+            variable_step: true,
+            deterministic: true,
+        }),
+        inputs,
+        outputs: vec![
+            variable(
+                "hub_loads",
+                vec![props as u32],
+                "N, N*m",
+                "force and moment of each propeller about its attachment node",
+            ),
+            variable(
+                "loads",
+                vec![load_entries as u32, 3],
+                "N, N*m",
+                "one NodalLoads, source \"propeller\", dead, body frame",
+            ),
+            variable(
+                "particles",
+                vec![particles, 3],
+                "m^3/s",
+                "vortex particles of the propeller wakes and the blades' bound vortices",
+            ),
+        ],
+        host: String::new(),
+        pid: std::process::id(),
+        models: vec![THRUST_ONLY.into(), LL_VVP.into()],
+    }
+}
+
+fn exchange(hubs: &[HubResult], particles: v1::ParticleField) -> v1::Exchange {
+    v1::Exchange {
+        beam_state: None,
+        loads: vec![nodal_loads(hubs)],
+        vorticity: None,
+        particles: Some(particles),
+        hub_loads: Some(hub_loads(hubs)),
+    }
+}
+
+/// Check outputs for NaN before they leave the node.
+fn check_outputs(x: &v1::Exchange) -> Result<(), ComponentError> {
+    for l in &x.loads {
+        check_finite("loads.force", &l.force).map_err(fail)?;
+        check_finite("loads.moment", &l.moment).map_err(fail)?;
+    }
+    if let Some(p) = &x.particles {
+        check_finite("particles.position", &p.position).map_err(fail)?;
+        check_finite("particles.strength", &p.strength).map_err(fail)?;
+    }
+    Ok(())
+}
+
+fn fail(e: ComponentError) -> ComponentError {
+    ComponentError::Failed(format!("output {e}"))
+}
+
+fn step_beam_state(req: &v1::StepRequest) -> Result<&v1::BeamState, ComponentError> {
+    if !req.t.is_finite() || !req.dt.is_finite() || req.dt < 0.0 {
+        return Err(ComponentError::Invalid(format!(
+            "step {}: t = {} and dt = {} must be finite, dt ≥ 0",
+            req.step, req.t, req.dt
+        )));
+    }
+    req.inputs
+        .as_ref()
+        .and_then(|x| x.beam_state.as_ref())
+        .ok_or_else(|| {
+            ComponentError::Invalid(format!("step {}: inputs.beam_state is missing", req.step))
+        })
+}
+
+/// An empty particle field (thrust-only has no wake).
+pub fn empty_particles() -> v1::ParticleField {
+    v1::ParticleField {
+        frame: v1::Frame::Body as i32,
+        count: 0,
+        position: vec![],
+        strength: vec![],
+        sigma: vec![],
+        blades: Some(v1::VortexSegments::default()),
+    }
+}
+
+/// `thrust-only` on the bus.
+pub struct ThrustOnlyComponent {
+    pub model: ThrustOnly,
+    t0: f64,
+    initial: Vec<NodeMotion>,
+}
+
+impl Component for ThrustOnlyComponent {
+    fn description(&self) -> v1::NodeDescription {
+        let n = self.model.reference().node_count();
+        let k = self.model.propeller_count();
+        describe(THRUST_ONLY, n, k, self.model.loaded_nodes().len(), 0, false)
+    }
+
+    fn initial_outputs(&mut self) -> Result<v1::Exchange, ComponentError> {
+        let mut warnings = Vec::new();
+        let hubs = self.model.evaluate(self.t0, &self.initial, &mut warnings)?;
+        for w in &warnings {
+            tracing::warn!("{w}");
+        }
+        let x = exchange(&hubs, empty_particles());
+        check_outputs(&x)?;
+        Ok(x)
+    }
+
+    fn step(&mut self, req: &v1::StepRequest) -> Result<StepOutput, ComponentError> {
+        let bs = step_beam_state(req)?;
+        let nodes = node_motions(bs).map_err(|e| at_step(e, req.step))?;
+        let mut warnings = Vec::new();
+        let hubs = self
+            .model
+            .evaluate(req.t, &nodes, &mut warnings)
+            .map_err(|e| at_step(e, req.step))?;
+        let outputs = exchange(&hubs, empty_particles());
+        check_outputs(&outputs)?;
+        let metrics = hubs
+            .iter()
+            .map(|h| (format!("{}.thrust", h.name), h.thrust))
+            .collect();
+        Ok(StepOutput {
+            outputs,
+            metrics,
+            warnings,
+        })
+    }
+
+    fn save_state(&self) -> Result<Vec<u8>, ComponentError> {
+        serde_json::to_vec(&self.model.state)
+            .map_err(|e| ComponentError::Failed(format!("saving the thrust-only state: {e}")))
+    }
+
+    fn restore_state(&mut self, data: &[u8]) -> Result<(), ComponentError> {
+        let s: ThrustOnlyState = serde_json::from_slice(data)
+            .map_err(|e| ComponentError::Invalid(format!("thrust-only state: {e}")))?;
+        let k = self.model.propeller_count();
+        if s.ct_clamp_warned.len() != k || s.cp_clamp_warned.len() != k {
+            return Err(ComponentError::Invalid(format!(
+                "thrust-only state is for {} propellers, this case has {k}",
+                s.ct_clamp_warned.len()
+            )));
+        }
+        self.model.state = s;
+        Ok(())
+    }
+}
+
+fn at_step(e: PropellerError, step: u64) -> ComponentError {
+    let c: ComponentError = e.into();
+    match c {
+        ComponentError::Invalid(m) => ComponentError::Invalid(format!("step {step}: {m}")),
+        ComponentError::Failed(m) => ComponentError::Failed(format!("step {step}: {m}")),
+        ComponentError::Discard(m) => ComponentError::Discard(format!("step {step}: {m}")),
+    }
+}
+
+/// `ll-vvp` on the bus.
+pub struct LlVvpComponent {
+    pub model: LlVvp,
+    t0: f64,
+    initial: Vec<NodeMotion>,
+}
+
+impl LlVvpComponent {
+    fn lattice(&self, inputs: Option<&v1::Exchange>) -> Result<Particles, PropellerError> {
+        match inputs.and_then(|x| x.vorticity.as_ref()) {
+            Some(v) => lattice_particles(v, self.model.cfg.core_radius),
+            None => Ok(Particles::default()),
+        }
+    }
+}
+
+impl Component for LlVvpComponent {
+    fn description(&self) -> v1::NodeDescription {
+        let n = self.model.reference().node_count();
+        describe(
+            LL_VVP,
+            n,
+            self.model.rotors.len(),
+            self.model.loaded_nodes().len(),
+            self.model.state.particles.len() as u32,
+            true,
+        )
+    }
+
+    fn initial_outputs(&mut self) -> Result<v1::Exchange, ComponentError> {
+        let hubs = self.model.loads_now(self.t0, &self.initial, &Particles::default())?;
+        let field = self.model.particle_field(self.t0, &self.initial)?;
+        let x = exchange(&hubs, field);
+        check_outputs(&x)?;
+        Ok(x)
+    }
+
+    fn step(&mut self, req: &v1::StepRequest) -> Result<StepOutput, ComponentError> {
+        let bs = step_beam_state(req)?;
+        let nodes = node_motions(bs).map_err(|e| at_step(e, req.step))?;
+        let lattice = self.lattice(req.inputs.as_ref()).map_err(|e| at_step(e, req.step))?;
+        let mut warnings = Vec::new();
+        let (hubs, diag) = self
+            .model
+            .step(req.t, req.dt, req.step, &nodes, &lattice, &mut warnings)
+            .map_err(|e| at_step(e, req.step))?;
+        let field = self
+            .model
+            .particle_field(req.t + req.dt, &nodes)
+            .map_err(|e| at_step(e, req.step))?;
+        let outputs = exchange(&hubs, field);
+        check_outputs(&outputs)?;
+        let mut metrics = vec![
+            ("particles".to_string(), diag.particles as f64),
+            ("particles_shed".to_string(), diag.shed as f64),
+            ("particles_removed".to_string(), diag.removed as f64),
+            ("lattice_particles".to_string(), lattice.len() as f64),
+        ];
+        if diag.min_overlap.is_finite() {
+            metrics.push(("min_sigma_over_h".to_string(), diag.min_overlap));
+        }
+        for h in &hubs {
+            metrics.push((format!("{}.thrust", h.name), h.thrust));
+            metrics.push((format!("{}.torque", h.name), h.torque));
+        }
+        Ok(StepOutput {
+            outputs,
+            metrics,
+            warnings,
+        })
+    }
+
+    fn save_state(&self) -> Result<Vec<u8>, ComponentError> {
+        serde_json::to_vec(&self.model.state)
+            .map_err(|e| ComponentError::Failed(format!("saving the ll-vvp state: {e}")))
+    }
+
+    fn restore_state(&mut self, data: &[u8]) -> Result<(), ComponentError> {
+        let s: LlVvpState = serde_json::from_slice(data)
+            .map_err(|e| ComponentError::Invalid(format!("ll-vvp state: {e}")))?;
+        if s.rotors.len() != self.model.rotors.len() {
+            return Err(ComponentError::Invalid(format!(
+                "ll-vvp state is for {} propellers, this case has {}",
+                s.rotors.len(),
+                self.model.rotors.len()
+            )));
+        }
+        self.model.state = s;
+        Ok(())
+    }
+}

@@ -1,0 +1,728 @@
+//! `model = "ll-vvp"`: lifting-line blades, a viscous vortex-particle wake and the rotor's
+//! inertial and gyroscopic loads (paper §2.3–2.5, §2.7).
+//!
+//! One structural step from t_k to t_k + dt is `substeps` propeller sub-steps of h = dt/substeps
+//! (paper §2.7: half the structural step by default). Each sub-step at τ:
+//! 1. blade positions at the azimuth ψ(τ) = Ω·(τ − t0); the hub moves with its velocity;
+//! 2. the air velocity at the blades: free stream + particles + the aero lattice and wake
+//!    (as particles) + the bound vortices of the blades;
+//! 3. section loads and Γ = ½·c·V·c_l (eq. 2);
+//! 4. shedding (eq. 12) as the lines of the newest wake sheet between the blade and its
+//!    previous position carried by the air: shed vorticity (Γ_old − Γ_new) along the old line,
+//!    trailing vorticity (Γ_{j−1} − Γ_j) from each lifting-line node to its old position, each
+//!    line cut into pieces of length ≤ σ/overlap so that σ/h ≥ overlap (eq. 9), α = Γ·Δl;
+//! 5. convection (eq. 11) and stretching (eq. 10, classical (α·∇)u) by explicit Euler, viscous
+//!    diffusion by core spreading σ² ← σ² + 2νh;
+//! 6. particles beyond the cut-off are removed; blown-up particles stop the run.
+//!
+//! Viscous scheme: core spreading, because at the propeller's Reynolds numbers
+//! (ν = 1.46e-5 m²/s) and wake residence times (≈ 0.1 s) σ grows by 0.02 %, so diffusion is
+//! immaterial and core spreading costs O(N) where particle strength exchange needs another
+//! neighbour sum per sub-step; its known inconsistency at large times (no remeshing) does not
+//! arise over such short residence times.
+//!
+//! The hub loads returned for the step are the aerodynamic loads averaged over its sub-steps
+//! plus the inertial loads at t_k.
+
+use crate::blade::geometry::BladeGeometry;
+use crate::blade::polar::Polar;
+use crate::blade::section::{section_loads, SectionLoads};
+use crate::config::{defaults, Spin};
+use crate::error::{config_err, PropellerError};
+use crate::files::CaseFiles;
+use crate::hub_loads::HubResult;
+use crate::inertia::{inertial_loads, RotorMasses};
+use crate::kinematics::{HubMotion, Mount, NodeMotion, Reference, V3};
+use crate::rotor::{BladePose, Rotor};
+use crate::vpm::direct::induced_direct;
+use crate::vpm::particles::Particles;
+use crate::vpm::segments::Segments;
+use crate::vpm::tree::Tree;
+use crate::vpm::{Induced, Sources};
+use schemas::v1;
+use serde::{Deserialize, Serialize};
+
+/// `[nodes.propeller.config]` of `model = "ll-vvp"`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LlVvpConfig {
+    /// Propeller sub-steps per structural step.
+    #[serde(default = "defaults::substeps")]
+    pub substeps: u32,
+    /// Particle core σ (standard deviation of the Gaussian), m.
+    #[serde(default = "defaults::core_radius")]
+    pub core_radius: f64,
+    /// Target σ/h of newly shed particles (≥ 1, eq. 9).
+    #[serde(default = "overlap")]
+    pub overlap: f64,
+    /// Kinematic viscosity, m²/s.
+    #[serde(default = "defaults::kinematic_viscosity")]
+    pub kinematic_viscosity: f64,
+    /// Tree opening angle θ.
+    #[serde(default = "defaults::theta")]
+    pub theta: f64,
+    /// Source count from which the tree replaces the direct sum.
+    #[serde(default = "defaults::tree_threshold")]
+    pub tree_threshold: usize,
+    /// Blade lifting lines, wake and aerodynamic hub loads.
+    #[serde(default = "defaults::yes")]
+    pub aerodynamics: bool,
+    /// Moment of the rotating blade masses (eqs. 19–21).
+    #[serde(default = "defaults::yes")]
+    pub gyroscopic: bool,
+    /// Hub force −m_p·a (eq. 17). Turn off when the structure already carries the hub mass.
+    #[serde(default = "defaults::yes")]
+    pub hub_mass_loads: bool,
+    /// Particles whose body x exceeds this are removed, m (paper: two radii behind the tails).
+    #[serde(default)]
+    pub cutoff_x: Option<f64>,
+    /// Particles farther than this from their propeller's hub are removed, m.
+    #[serde(default)]
+    pub cutoff_radius: Option<f64>,
+    /// Largest |α| before the run stops, m³/s.
+    #[serde(default = "defaults::max_strength")]
+    pub max_strength: f64,
+    /// Core radius of the blade bound vortices, m.
+    #[serde(default = "defaults::segment_core")]
+    pub segment_core: f64,
+    /// The propellers.
+    pub propellers: Vec<LlVvpPropeller>,
+}
+
+fn overlap() -> f64 {
+    1.3
+}
+
+/// One propeller of the ll-vvp model.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LlVvpPropeller {
+    pub name: String,
+    /// Beam node the hub is attached to.
+    pub node: u32,
+    /// Node → hub offset, m, undeformed body frame.
+    #[serde(default = "defaults::offset")]
+    pub offset: [f64; 3],
+    /// Thrust direction, undeformed body frame.
+    #[serde(default = "defaults::axis")]
+    pub axis: [f64; 3],
+    /// rev/min, > 0.
+    pub rpm: f64,
+    /// "cw" or "ccw", seen from behind looking along the thrust.
+    #[serde(default = "defaults::spin")]
+    pub spin: Spin,
+    /// Diameter, m.
+    pub diameter: f64,
+    #[serde(default = "defaults::blades")]
+    pub blades: u32,
+    /// Lifting-line segments per blade.
+    #[serde(default = "defaults::segments")]
+    pub segments: u32,
+    /// Cosine spacing of the segments (finer at root and tip).
+    #[serde(default)]
+    pub cosine_spacing: bool,
+    /// Root cut-out, fraction of R.
+    #[serde(default = "defaults::hub_fraction")]
+    pub hub_fraction: f64,
+    /// Collective pitch added to the twist, degrees.
+    #[serde(default)]
+    pub pitch_deg: f64,
+    /// CSV: r_over_R, c_over_R, beta_deg.
+    pub geometry_file: String,
+    /// CSV: alpha_deg, cl, cd [, cm] [, re].
+    pub polar_file: String,
+    /// Reynolds number of a polar without an `re` column.
+    #[serde(default = "defaults::reynolds")]
+    pub polar_re: f64,
+    /// Propeller mass m_p at the hub, kg.
+    #[serde(default)]
+    pub mass: f64,
+    /// Polar moment of inertia of the rotor J_p, kg·m² (distributed over the segments ∝ chord·Δr).
+    #[serde(default)]
+    pub polar_inertia: f64,
+}
+
+/// What changes during a run, per rotor.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct RotorState {
+    /// Bound circulation of each blade's segments at the last sub-step.
+    pub gamma: Vec<Vec<f64>>,
+    /// The lifting-line nodes' previous positions, carried by the air; empty before the first sub-step.
+    pub old_line: Vec<Vec<[f64; 3]>>,
+    /// Section loads of the last sub-step, blade-major (for drivers).
+    #[serde(skip)]
+    pub sections: Vec<SectionLoads>,
+}
+
+/// The whole run state (bit-exact through JSON).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct LlVvpState {
+    pub particles: Particles,
+    pub rotors: Vec<RotorState>,
+    pub warned_re: Vec<bool>,
+    pub warned_alpha: Vec<bool>,
+    pub warned_overlap: bool,
+}
+
+/// The ll-vvp model.
+#[derive(Debug, Clone)]
+pub struct LlVvp {
+    pub cfg: LlVvpConfig,
+    pub rotors: Vec<Rotor>,
+    reference: Reference,
+    rho: f64,
+    pub freestream: V3,
+    t0: f64,
+    pub state: LlVvpState,
+}
+
+/// Diagnostics of one step.
+#[derive(Debug, Clone, Default)]
+pub struct StepDiagnostics {
+    pub particles: usize,
+    pub shed: usize,
+    pub removed: usize,
+    pub min_overlap: f64,
+}
+
+fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+impl LlVvp {
+    pub fn new(
+        cfg: &LlVvpConfig,
+        files: &CaseFiles,
+        reference: Reference,
+        rho: f64,
+        freestream: V3,
+        t0: f64,
+    ) -> Result<LlVvp, PropellerError> {
+        if cfg.propellers.is_empty() {
+            return Err(config_err("`propellers` is empty"));
+        }
+        let pos = |v: f64, what: &str| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(config_err(format!("{what} = {v} must be positive")))
+            }
+        };
+        pos(cfg.core_radius, "core_radius")?;
+        pos(cfg.kinematic_viscosity, "kinematic_viscosity")?;
+        pos(cfg.theta, "theta")?;
+        pos(cfg.max_strength, "max_strength")?;
+        pos(cfg.segment_core, "segment_core")?;
+        if cfg.substeps == 0 {
+            return Err(config_err("substeps must be at least 1"));
+        }
+        if !(cfg.overlap.is_finite() && cfg.overlap >= 1.0) {
+            return Err(config_err(format!("overlap = {} must be ≥ 1 (σ/h > 1, paper eq. 9)", cfg.overlap)));
+        }
+        let mut rotors = Vec::new();
+        for p in &cfg.propellers {
+            let what = |s: String| config_err(format!("propeller `{}`: {s}", p.name));
+            if !(p.rpm.is_finite() && p.rpm > 0.0) {
+                return Err(what(format!("rpm = {} must be positive (use `spin` for the sense)", p.rpm)));
+            }
+            if !(p.diameter.is_finite() && p.diameter > 0.0) {
+                return Err(what(format!("diameter = {} must be positive", p.diameter)));
+            }
+            if p.blades == 0 || p.segments == 0 {
+                return Err(what("blades and segments must be ≥ 1".into()));
+            }
+            if !(0.0..0.9).contains(&p.hub_fraction) {
+                return Err(what(format!("hub_fraction = {} must be in [0, 0.9)", p.hub_fraction)));
+            }
+            if !(p.mass >= 0.0 && p.polar_inertia >= 0.0) {
+                return Err(what("mass and polar_inertia must be ≥ 0".into()));
+            }
+            let mount = Mount::new(&p.name, p.node, p.offset, p.axis, &reference)?;
+            let (y0, z0) = Rotor::hub_axes(&mount.axis);
+            let radius = 0.5 * p.diameter;
+            let geom = BladeGeometry::from_csv(files, &p.geometry_file, radius)?;
+            let stations = geom.stations(p.segments as usize, p.hub_fraction, p.cosine_spacing, p.pitch_deg.to_radians());
+            let mut edges: Vec<f64> = stations.iter().map(|s| s.r_a).collect();
+            edges.push(stations[stations.len() - 1].r_b);
+            let polar = Polar::from_csv(files, &p.polar_file, p.polar_re)?;
+            let masses = (p.polar_inertia > 0.0).then(|| {
+                let r: Vec<f64> = stations.iter().map(|s| s.r).collect();
+                let w: Vec<f64> = stations.iter().map(|s| s.chord * (s.r_b - s.r_a)).collect();
+                RotorMasses::from_polar_inertia(&r, &w, p.blades as usize, p.polar_inertia)
+            });
+            rotors.push(Rotor {
+                name: p.name.clone(),
+                mount,
+                y0,
+                z0,
+                blades: p.blades as usize,
+                stations,
+                edges,
+                polar,
+                omega: p.rpm * std::f64::consts::PI / 30.0,
+                spin: p.spin.sign(),
+                diameter: p.diameter,
+                hub_mass: p.mass,
+                masses,
+            });
+        }
+        let k = rotors.len();
+        let state = LlVvpState {
+            particles: Particles::default(),
+            rotors: rotors
+                .iter()
+                .map(|r| RotorState {
+                    gamma: vec![vec![0.0; r.stations.len()]; r.blades],
+                    old_line: vec![],
+                    sections: vec![],
+                })
+                .collect(),
+            warned_re: vec![false; k],
+            warned_alpha: vec![false; k],
+            warned_overlap: false,
+        };
+        Ok(LlVvp {
+            cfg: cfg.clone(),
+            rotors,
+            reference,
+            rho,
+            freestream,
+            t0,
+            state,
+        })
+    }
+
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// Distinct attachment nodes in order of first appearance.
+    pub fn loaded_nodes(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = Vec::new();
+        for r in &self.rotors {
+            if !v.contains(&r.mount.node) {
+                v.push(r.mount.node);
+            }
+        }
+        v
+    }
+
+    fn motions(&self, nodes: &[NodeMotion]) -> Result<Vec<HubMotion>, PropellerError> {
+        if nodes.len() != self.reference.node_count() {
+            return Err(PropellerError::Input(format!(
+                "beam_state has {} nodes, the configured beam {}",
+                nodes.len(),
+                self.reference.node_count()
+            )));
+        }
+        Ok(self.rotors.iter().map(|r| r.mount.motion(nodes, &self.reference)).collect())
+    }
+
+    /// Bound vortices of every blade with the current Γ, at the given poses.
+    fn bound_segments(&self, poses: &[BladePose]) -> Segments {
+        let mut s = Segments {
+            core: self.cfg.segment_core,
+            ..Default::default()
+        };
+        for (ri, (rot, pose)) in self.rotors.iter().zip(poses).enumerate() {
+            for b in 0..rot.blades {
+                for (k, st) in rot.stations.iter().enumerate() {
+                    let a = pose.hub + st.r_a * pose.e_r[b];
+                    let e = pose.hub + st.r_b * pose.e_r[b];
+                    // Bound vortex Γ·s·e_r: from root to tip when s = +1.
+                    let g = self.state.rotors[ri].gamma[b][k] * rot.spin;
+                    s.push([a.x, a.y, a.z], [e.x, e.y, e.z], g);
+                }
+            }
+        }
+        s
+    }
+
+    /// Induced velocity (and gradient) of the particle and lattice sources at `targets`.
+    fn field(&self, targets: &[[f64; 3]], src: &Sources<'_>, tree: Option<&Tree>) -> Vec<Induced> {
+        match tree {
+            Some(t) => t.induced(targets),
+            None => induced_direct(targets, *src),
+        }
+    }
+
+    /// Hub loads at time `t` for the node motion `nodes` without advancing the wake
+    /// (the initial outputs).
+    pub fn loads_now(&self, t: f64, nodes: &[NodeMotion], lattice: &Particles) -> Result<Vec<HubResult>, PropellerError> {
+        let mut m = self.clone();
+        let hms = m.motions(nodes)?;
+        let mut w = Vec::new();
+        let mut scratch = StepDiagnostics::default();
+        let aero = if m.cfg.aerodynamics {
+            m.substep(t, t, 0.0, &hms, lattice, false, &mut w, &mut scratch, 0)?
+        } else {
+            vec![(V3::zeros(), V3::zeros()); m.rotors.len()]
+        };
+        Ok(m.assemble(t, &hms, &aero))
+    }
+
+    /// One structural step from `t` by `dt` with node motion `nodes` and the lattice particles.
+    pub fn step(
+        &mut self,
+        t: f64,
+        dt: f64,
+        step: u64,
+        nodes: &[NodeMotion],
+        lattice: &Particles,
+        warnings: &mut Vec<String>,
+    ) -> Result<(Vec<HubResult>, StepDiagnostics), PropellerError> {
+        let hms = self.motions(nodes)?;
+        let mut diag = StepDiagnostics {
+            min_overlap: f64::INFINITY,
+            ..Default::default()
+        };
+        let nsub = self.cfg.substeps as usize;
+        let h = dt / nsub as f64;
+        let mut aero = vec![(V3::zeros(), V3::zeros()); self.rotors.len()];
+        if self.cfg.aerodynamics && dt > 0.0 {
+            for i in 0..nsub {
+                let tau = t + i as f64 * h;
+                let a = self.substep(t, tau, h, &hms, lattice, true, warnings, &mut diag, step)?;
+                for (acc, x) in aero.iter_mut().zip(a) {
+                    acc.0 += x.0 / nsub as f64;
+                    acc.1 += x.1 / nsub as f64;
+                }
+            }
+        } else if self.cfg.aerodynamics {
+            let mut m = self.clone();
+            aero = m.substep(t, t, 0.0, &hms, lattice, false, warnings, &mut diag, step)?;
+        }
+        diag.particles = self.state.particles.len();
+        if diag.shed > 0 && diag.min_overlap < 1.0 && !self.state.warned_overlap {
+            self.state.warned_overlap = true;
+            warnings.push(format!("step {step}: shed particles have σ/h = {:.2} < 1 (eq. 9); lower `overlap`-limited spacing or raise the core (warned once)", diag.min_overlap));
+        }
+        Ok((self.assemble(t, &hms, &aero), diag))
+    }
+
+    /// Aerodynamic force and moment about the hub centre, per rotor, at τ; sheds and convects
+    /// over h when `advance`.
+    #[allow(clippy::too_many_arguments)]
+    fn substep(
+        &mut self,
+        t_k: f64,
+        tau: f64,
+        h: f64,
+        hms: &[HubMotion],
+        lattice: &Particles,
+        advance: bool,
+        warnings: &mut Vec<String>,
+        diag: &mut StepDiagnostics,
+        step: u64,
+    ) -> Result<Vec<(V3, V3)>, PropellerError> {
+        // 1. Poses; the hub moves on with its velocity from the step's start t_k.
+        let poses: Vec<BladePose> = self
+            .rotors
+            .iter()
+            .zip(hms)
+            .map(|(r, hm)| r.pose(hm, r.azimuth(tau, self.t0), &(hm.velocity * (tau - t_k))))
+            .collect();
+        let gamma_prev: Vec<Vec<Vec<f64>>> = self.state.rotors.iter().map(|r| r.gamma.clone()).collect();
+        // Sources: existing particles + lattice.
+        let mut src_x = self.state.particles.x.clone();
+        let mut src_a = self.state.particles.alpha.clone();
+        let mut src_s = self.state.particles.sigma.clone();
+        src_x.extend_from_slice(&lattice.x);
+        src_a.extend_from_slice(&lattice.alpha);
+        src_s.extend_from_slice(&lattice.sigma);
+        let src = Sources {
+            x: &src_x,
+            alpha: &src_a,
+            sigma: &src_s,
+        };
+        let tree = (src_x.len() >= self.cfg.tree_threshold).then(|| Tree::build(src, self.cfg.theta));
+        // 2. Air velocity at the control points and the lifting-line nodes.
+        let mut targets: Vec<[f64; 3]> = Vec::new();
+        for (rot, pose) in self.rotors.iter().zip(&poses) {
+            for b in 0..rot.blades {
+                for st in &rot.stations {
+                    let p = pose.hub + st.r * pose.e_r[b];
+                    targets.push([p.x, p.y, p.z]);
+                }
+                for &r in &rot.edges {
+                    let p = pose.hub + r * pose.e_r[b];
+                    targets.push([p.x, p.y, p.z]);
+                }
+            }
+        }
+        let bound_old = self.bound_segments(&poses);
+        let ind = self.field(&targets, &src, tree.as_ref());
+        let air: Vec<V3> = targets
+            .iter()
+            .zip(&ind)
+            .map(|(x, i)| self.freestream + V3::from(i.u) + V3::from(bound_old.velocity(x)))
+            .collect();
+        // 3. Sections.
+        let mut out = Vec::with_capacity(self.rotors.len());
+        let mut k_t = 0;
+        let mut node_air: Vec<Vec<Vec<V3>>> = Vec::new();
+        for (ri, (rot, pose)) in self.rotors.iter().zip(&poses).enumerate() {
+            let hm = &hms[ri];
+            let mut f = V3::zeros();
+            let mut m = V3::zeros();
+            let mut sections = Vec::new();
+            let mut na = Vec::new();
+            for b in 0..rot.blades {
+                for (k, st) in rot.stations.iter().enumerate() {
+                    let p = pose.hub + st.r * pose.e_r[b];
+                    let v_blade = rot.point_velocity(hm, pose, &p, st.r, b);
+                    let v_rel = air[k_t] - v_blade;
+                    k_t += 1;
+                    let sl = section_loads(&v_rel, &pose.x_h, &pose.e_r[b], rot.spin, st, &rot.polar, self.rho, self.cfg.kinematic_viscosity);
+                    if sl.coef.re_clamped && !self.state.warned_re[ri] {
+                        self.state.warned_re[ri] = true;
+                        let (lo, hi) = rot.polar.re_range();
+                        warnings.push(format!(
+                            "propeller `{}`: section at r = {:.4} m runs at Re = {:.3e}, outside the polar's [{lo:.3e}, {hi:.3e}]: clamped (warned once)",
+                            rot.name, st.r, sl.re
+                        ));
+                    }
+                    if sl.coef.alpha_clamped && !self.state.warned_alpha[ri] {
+                        self.state.warned_alpha[ri] = true;
+                        warnings.push(format!(
+                            "propeller `{}`: section at r = {:.4} m at α = {:.1}°, outside the polar: clamped (warned once)",
+                            rot.name, st.r, sl.alpha.to_degrees()
+                        ));
+                    }
+                    let dr = st.r_b - st.r_a;
+                    f += sl.force * dr;
+                    m += (st.r * pose.e_r[b]).cross(&sl.force) * dr + sl.moment * dr;
+                    self.state.rotors[ri].gamma[b][k] = sl.gamma;
+                    sections.push(sl);
+                }
+                let nodes_air: Vec<V3> = (0..rot.edges.len()).map(|j| air[k_t + j]).collect();
+                k_t += rot.edges.len();
+                na.push(nodes_air);
+            }
+            self.state.rotors[ri].sections = sections;
+            node_air.push(na);
+            out.push((f, m));
+        }
+        if !advance {
+            return Ok(out);
+        }
+        // 4. Shedding (eq. 12).
+        let sigma = self.cfg.core_radius;
+        let hmax = sigma / self.cfg.overlap;
+        let mut new = Particles::default();
+        let mut min_overlap = diag.min_overlap;
+        let mut put = |a: [f64; 3], b: [f64; 3], g: f64, owner: u32, new: &mut Particles| {
+            let d = sub(&b, &a);
+            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if len == 0.0 || g == 0.0 {
+                return;
+            }
+            let n = ((len / hmax).ceil() as usize).clamp(1, 200);
+            let hh = len / n as f64;
+            min_overlap = min_overlap.min(sigma / hh);
+            for q in 0..n {
+                let s = (q as f64 + 0.5) / n as f64;
+                new.push(
+                    [a[0] + s * d[0], a[1] + s * d[1], a[2] + s * d[2]],
+                    [g * d[0] / n as f64, g * d[1] / n as f64, g * d[2] / n as f64],
+                    sigma,
+                    owner,
+                );
+            }
+        };
+        let mut gamma_old_all = Vec::new();
+        for (ri, (rot, pose)) in self.rotors.iter().zip(&poses).enumerate() {
+            let hm = &hms[ri];
+            let st_state = &self.state.rotors[ri];
+            let nline: Vec<Vec<[f64; 3]>> = (0..rot.blades)
+                .map(|b| {
+                    rot.edges
+                        .iter()
+                        .map(|&r| {
+                            let p = pose.hub + r * pose.e_r[b];
+                            [p.x, p.y, p.z]
+                        })
+                        .collect()
+                })
+                .collect();
+            // Before the first sub-step: the line where the air was one sub-step ago.
+            let (old, gamma_old): (Vec<Vec<[f64; 3]>>, Vec<Vec<f64>>) = if st_state.old_line.is_empty() {
+                let old = (0..rot.blades)
+                    .map(|b| {
+                        rot.edges
+                            .iter()
+                            .enumerate()
+                            .map(|(j, &r)| {
+                                let p = V3::from(nline[b][j]);
+                                let v = rot.point_velocity(hm, pose, &p, r, b);
+                                let q = p + (node_air[ri][b][j] - v) * h;
+                                [q.x, q.y, q.z]
+                            })
+                            .collect()
+                    })
+                    .collect();
+                (old, vec![vec![0.0; rot.stations.len()]; rot.blades])
+            } else {
+                (st_state.old_line.clone(), gamma_prev[ri].clone())
+            };
+            let owner = ri as u32;
+            for b in 0..rot.blades {
+                let g = &st_state.gamma[b];
+                let ns = rot.stations.len();
+                for k in 0..ns {
+                    // Shed: Γ_old − Γ_new along the old line (direction s·e_r).
+                    put(old[b][k], old[b][k + 1], rot.spin * (gamma_old[b][k] - g[k]), owner, &mut new);
+                }
+                for j in 0..=ns {
+                    let gl = if j > 0 { g[j - 1] } else { 0.0 };
+                    let gr = if j < ns { g[j] } else { 0.0 };
+                    // Trailing: (Γ_{j−1} − Γ_j)·s from the blade to the old line.
+                    put(nline[b][j], old[b][j], rot.spin * (gl - gr), owner, &mut new);
+                }
+            }
+            gamma_old_all.push(nline);
+        }
+        diag.min_overlap = min_overlap;
+        diag.shed += new.len();
+        // 5. Convection and stretching of every particle, the new ones included.
+        let mut all = std::mem::take(&mut self.state.particles);
+        for i in 0..new.len() {
+            all.push(new.x[i], new.alpha[i], new.sigma[i], new.owner[i]);
+        }
+        let bound_new = self.bound_segments(&poses);
+        let mut ind = self.field(&all.x, &src, tree.as_ref());
+        if !new.is_empty() {
+            let extra = induced_direct(&all.x, new.sources());
+            for (a, b) in ind.iter_mut().zip(&extra) {
+                a.add(b);
+            }
+        }
+        let fd = 1e-3 * self.cfg.segment_core.max(1e-4);
+        let seg: Vec<Induced> = {
+            use rayon::prelude::*;
+            all.x.par_iter().map(|x| bound_new.induced(x, fd)).collect()
+        };
+        let nu2h = 2.0 * self.cfg.kinematic_viscosity * h;
+        for i in 0..all.len() {
+            let mut g = ind[i];
+            g.add(&seg[i]);
+            let u = self.freestream + V3::from(g.u);
+            let a = all.alpha[i];
+            let mut da = [0.0; 3];
+            for (r, row) in g.grad.iter().enumerate() {
+                da[r] = row[0] * a[0] + row[1] * a[1] + row[2] * a[2];
+            }
+            for c in 0..3 {
+                all.x[i][c] += u[c] * h;
+                all.alpha[i][c] += da[c] * h;
+            }
+            all.sigma[i] = (all.sigma[i] * all.sigma[i] + nu2h).sqrt();
+        }
+        // The old lines move with the air.
+        for (ri, nline) in gamma_old_all.into_iter().enumerate() {
+            let moved: Vec<Vec<[f64; 3]>> = nline
+                .iter()
+                .enumerate()
+                .map(|(b, line)| {
+                    line.iter()
+                        .enumerate()
+                        .map(|(j, p)| {
+                            let u = node_air[ri][b][j];
+                            [p[0] + u.x * h, p[1] + u.y * h, p[2] + u.z * h]
+                        })
+                        .collect()
+                })
+                .collect();
+            self.state.rotors[ri].old_line = moved;
+        }
+        // 6. Cut-off and blow-up check.
+        let before = all.len();
+        let hubs: Vec<V3> = poses.iter().map(|p| p.hub).collect();
+        let (cx, cr) = (self.cfg.cutoff_x, self.cfg.cutoff_radius);
+        let xs = all.x.clone();
+        let owners = all.owner.clone();
+        all.retain(|i| {
+            let x = xs[i];
+            let far_x = cx.is_some_and(|c| x[0] > c);
+            let far_r = cr.is_some_and(|r| (V3::from(x) - hubs[owners[i] as usize]).norm() > r);
+            !(far_x || far_r)
+        });
+        diag.removed += before - all.len();
+        for i in 0..all.len() {
+            let a = all.alpha[i];
+            let mag = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            let ok = mag.is_finite() && mag <= self.cfg.max_strength && all.sigma[i].is_finite() && all.sigma[i] > 0.0 && all.sigma[i] < 100.0 * sigma && all.x[i].iter().all(|v| v.is_finite());
+            if !ok {
+                return Err(PropellerError::Failed {
+                    propeller: self.rotors[all.owner[i] as usize].name.clone(),
+                    step,
+                    msg: format!("particle {i} blew up (|α| = {mag:e} m³/s, σ = {:e} m, x = {:?}); lower the time step or raise the core", all.sigma[i], all.x[i]),
+                });
+            }
+        }
+        self.state.particles = all;
+        Ok(out)
+    }
+
+    /// Hub results from the aerodynamic loads about each hub and the inertial loads.
+    fn assemble(&self, t: f64, hms: &[HubMotion], aero: &[(V3, V3)]) -> Vec<HubResult> {
+        self.rotors
+            .iter()
+            .zip(hms)
+            .zip(aero)
+            .map(|((rot, hm), (f, m_hub))| {
+                let psi = rot.azimuth(t, self.t0);
+                let pose = rot.pose(hm, psi, &V3::zeros());
+                let spin = rot.spin * rot.omega * pose.x_h;
+                let masses = if self.cfg.gyroscopic { rot.masses.as_ref() } else { None };
+                let mass = if self.cfg.hub_mass_loads { rot.hub_mass } else { 0.0 };
+                let (fi, mi) = inertial_loads(hm, mass, masses, &pose.e_r, &spin);
+                let v_rel = self.freestream - hm.velocity;
+                let n = rot.omega / (2.0 * std::f64::consts::PI);
+                HubResult {
+                    name: rot.name.clone(),
+                    node: rot.mount.node,
+                    aero_force: *f,
+                    aero_moment: hm.arm.cross(f) + m_hub,
+                    inertial_force: fi,
+                    inertial_moment: mi,
+                    thrust: f.dot(&pose.x_h),
+                    torque: -rot.spin * m_hub.dot(&pose.x_h),
+                    side_force: f.dot(&pose.y_h),
+                    normal_force: f.dot(&pose.z_h),
+                    pitch_moment: m_hub.dot(&pose.y_h),
+                    yaw_moment: m_hub.dot(&pose.z_h),
+                    rpm: rot.omega * 30.0 / std::f64::consts::PI,
+                    azimuth: psi,
+                    advance_ratio: -v_rel.dot(&pose.x_h) / (n * rot.diameter),
+                }
+            })
+            .collect()
+    }
+
+    /// The particle field and the blades' bound vortices (wire form).
+    pub fn particle_field(&self, t: f64, nodes: &[NodeMotion]) -> Result<v1::ParticleField, PropellerError> {
+        let hms = self.motions(nodes)?;
+        let poses: Vec<BladePose> = self
+            .rotors
+            .iter()
+            .zip(&hms)
+            .map(|(r, hm)| r.pose(hm, r.azimuth(t, self.t0), &V3::zeros()))
+            .collect();
+        let seg = self.bound_segments(&poses);
+        let p = &self.state.particles;
+        Ok(v1::ParticleField {
+            frame: v1::Frame::Body as i32,
+            count: p.len() as u32,
+            position: p.x.iter().flatten().copied().collect(),
+            strength: p.alpha.iter().flatten().copied().collect(),
+            sigma: p.sigma.clone(),
+            blades: Some(v1::VortexSegments {
+                start: seg.a.iter().flatten().copied().collect(),
+                end: seg.b.iter().flatten().copied().collect(),
+                gamma: seg.gamma.clone(),
+                core_radius: seg.core,
+            }),
+        })
+    }
+}

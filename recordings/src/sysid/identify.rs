@@ -1,0 +1,577 @@
+//! The POD + N4SID pipeline end to end (paper Fig. 4): snapshots → POD coefficients → state-space model →
+//! poles → selected modes with physical shapes, MAC against reference modes and fit quality.
+
+use faer::Mat;
+use serde::{Deserialize, Serialize};
+
+use super::modal::{self, Cplx, ModalOptions, Pole};
+use super::n4sid::{default_horizon, N4sidOptions, StateSpace, Subspace, Weighting};
+use super::pod::{pod, Pod, PodOptions};
+use super::{IdData, SysidError};
+
+/// Settings of an identification; every field has a default (see each struct's `Default`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IdentifyOptions {
+    /// POD of the outputs first (`None`: the outputs go to N4SID as they are, e.g. a few sensors of a CSV).
+    pub pod: Option<PodOptions>,
+    /// Subspace identification settings.
+    pub n4sid: N4sidOptions,
+    /// Pole filtering and mode selection.
+    pub modal: ModalOptions,
+}
+
+/// Reference modes to compare with (e.g. the modal solution of structure-node), one shape value per output
+/// channel of the data, in the same order.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceModes {
+    /// Natural frequencies, Hz.
+    pub frequencies_hz: Vec<f64>,
+    /// Mode shapes, `shapes[mode][output]`.
+    pub shapes: Vec<Vec<f64>>,
+}
+
+impl ReferenceModes {
+    /// Check the counts and that every shape has `outputs` finite values.
+    pub fn check(&self, outputs: usize) -> Result<(), SysidError> {
+        if self.frequencies_hz.len() != self.shapes.len() {
+            return Err(SysidError::ReferenceCount {
+                frequencies: self.frequencies_hz.len(),
+                shapes: self.shapes.len(),
+            });
+        }
+        for (q, s) in self.shapes.iter().enumerate() {
+            if s.len() != outputs {
+                return Err(SysidError::ReferenceShape {
+                    mode: q,
+                    expected: outputs,
+                    found: s.len(),
+                });
+            }
+            if let Some((k, v)) = s.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(SysidError::NonFinite {
+                    what: "reference",
+                    channel: format!("mode {q}"),
+                    sample: k,
+                    value: *v,
+                });
+            }
+        }
+        if let Some((q, f)) = self
+            .frequencies_hz
+            .iter()
+            .enumerate()
+            .find(|(_, f)| !f.is_finite())
+        {
+            return Err(SysidError::NonFinite {
+                what: "reference",
+                channel: "frequency".into(),
+                sample: q,
+                value: *f,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// An identified vibration mode.
+#[derive(Clone, Debug, Serialize)]
+pub struct Mode {
+    /// Undamped natural frequency f_n = |λ_c|/2π, Hz.
+    pub frequency_hz: f64,
+    /// Damping ratio ζ = −Re(λ_c)/|λ_c|.
+    pub damping_ratio: f64,
+    /// Damped frequency |Im λ_c|/2π, Hz.
+    pub damped_frequency_hz: f64,
+    /// Continuous eigenvalue λ_c (re, im), 1/s.
+    pub eigenvalue: Cplx,
+    /// Norm of the column of C·E (the selection measure of paper §4.2).
+    pub output_norm: f64,
+    /// Real mode shape, one value per output channel of the data (unit norm, largest entry positive): U_r·C·ψ
+    /// made real (paper eq. 29).
+    pub shape: Vec<f64>,
+    /// Complexity ‖Im‖/‖Re‖ of the complex shape after the best rotation (0 for a real mode).
+    pub complexity: f64,
+    /// Best MAC against the reference modes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mac: Option<f64>,
+    /// Index of the reference mode with the best MAC.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_mode: Option<usize>,
+    /// That reference mode's frequency, Hz.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_frequency_hz: Option<f64>,
+    /// Relative frequency error against that reference mode, (f − f_ref)/f_ref.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frequency_error: Option<f64>,
+    /// Number of orders at which the pole is stable (stabilisation diagram only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stable_orders: Option<usize>,
+}
+
+/// Fit quality of one identified output (a POD coefficient, or an output channel without POD).
+#[derive(Clone, Debug, Serialize)]
+pub struct OutputFit {
+    /// Output name (`pod1`, `pod2`, … with POD).
+    pub name: String,
+    /// ‖y − ŷ‖/‖y − ȳ‖ of the model's simulation from the least-squares initial state.
+    pub nrmse: f64,
+    /// 100·(1 − NRMSE), MATLAB's `compare` fit, %.
+    pub fit_percent: f64,
+}
+
+/// Result of [`identify`]; serialises as the JSON of `slipstream identify`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Identification {
+    /// Selected modes, increasing frequency.
+    pub modes: Vec<Mode>,
+    /// Sample time, s.
+    pub dt: f64,
+    /// Samples used.
+    pub samples: usize,
+    /// Input channel names.
+    pub inputs: Vec<String>,
+    /// Output channel names of the data (the shape entries follow them).
+    pub outputs: Vec<String>,
+    /// POD summary (singular values, energy per mode, rank, warnings), when POD was used.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pod: Option<Pod>,
+    /// Model order n.
+    pub order: usize,
+    /// Horizon (block rows) i.
+    pub horizon: usize,
+    /// Weighting used.
+    pub weighting: Weighting,
+    /// Singular values of the weighted oblique projection.
+    pub singular_values: Vec<f64>,
+    /// Every eigenvalue of A with its filter verdict (root locus).
+    pub poles: Vec<Pole>,
+    /// Fit of each identified output.
+    pub fits: Vec<OutputFit>,
+    /// MAC of every selected mode (rows) against every reference mode (columns).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mac_matrix: Option<Vec<Vec<f64>>>,
+    /// Identified model (in the units of the identified outputs: POD coefficients with POD).
+    pub model: StateSpace,
+    /// Warnings for the user (also logged).
+    pub warnings: Vec<String>,
+    /// Identified outputs y (l × N), for fit plots.
+    #[serde(skip)]
+    pub measured: Mat<f64>,
+    /// Simulated outputs ŷ (l × N), for fit plots.
+    #[serde(skip)]
+    pub simulated: Mat<f64>,
+}
+
+/// Data, POD and the order-independent part of N4SID, shared by [`identify`] and the stabilisation diagram.
+pub(crate) struct Prepared {
+    pub pod: Option<Pod>,
+    pub u: Mat<f64>,
+    pub y: Mat<f64>,
+    pub y_names: Vec<String>,
+    pub sub: Subspace,
+}
+
+pub(crate) fn prepare(
+    data: &IdData,
+    opts: &IdentifyOptions,
+    max_order: usize,
+    reference: Option<&ReferenceModes>,
+) -> Result<Prepared, SysidError> {
+    data.validate()?;
+    if data.n_inputs() == 0 {
+        return Err(SysidError::MissingInputs);
+    }
+    if data.n_outputs() == 0 {
+        return Err(SysidError::MissingOutputs);
+    }
+    if let Some(r) = reference {
+        r.check(data.n_outputs())?;
+    }
+    if opts.modal.zeta_max.is_nan() || opts.modal.zeta_max <= 0.0 {
+        return Err(SysidError::BadOption {
+            name: "modal.zeta_max",
+            message: "must be positive".into(),
+        });
+    }
+    let len = data.len();
+    let (pod, y, y_names) = match &opts.pod {
+        Some(po) => {
+            let p = pod(&data.outputs, data.t0, data.dt, po)?;
+            let y = p.coefficients.clone();
+            let names = (1..=p.rank).map(|q| format!("pod{q}")).collect();
+            (Some(p), y, names)
+        }
+        None => {
+            let y = Mat::from_fn(data.n_outputs(), len, |r, k| data.outputs[k][r]);
+            (None, y, data.output_names.clone())
+        }
+    };
+    let u = Mat::from_fn(data.n_inputs(), len, |r, k| data.inputs[k][r]);
+    let n = &opts.n4sid;
+    let horizon = n
+        .horizon
+        .unwrap_or_else(|| default_horizon(max_order, y.nrows()));
+    let sub = Subspace::new(
+        u.as_ref(),
+        y.as_ref(),
+        data.dt,
+        horizon,
+        n,
+        &data.input_names,
+    )?;
+    if max_order == 0 || max_order > sub.max_order() {
+        return Err(SysidError::BadOrder {
+            order: max_order,
+            max: sub.max_order(),
+            horizon,
+            outputs: y.nrows(),
+        });
+    }
+    Ok(Prepared {
+        pod,
+        u,
+        y,
+        y_names,
+        sub,
+    })
+}
+
+/// Physical complex shape of a pole: U_r·(C·ψ) with POD, C·ψ without.
+pub(crate) fn physical_shape(pod: Option<&Pod>, output_shape: &[Cplx]) -> Vec<Cplx> {
+    match pod {
+        Some(p) => {
+            let re: Vec<f64> = output_shape.iter().map(|z| z.0).collect();
+            let im: Vec<f64> = output_shape.iter().map(|z| z.1).collect();
+            p.expand(&re).into_iter().zip(p.expand(&im)).collect()
+        }
+        None => output_shape.to_vec(),
+    }
+}
+
+/// A mode from a pole: real shape, and the best-MAC reference mode.
+pub(crate) fn make_mode(
+    pole: &Pole,
+    pod: Option<&Pod>,
+    reference: Option<&ReferenceModes>,
+) -> (Mode, Option<Vec<f64>>) {
+    let (shape, complexity) = modal::real_shape(&physical_shape(pod, &pole.output_shape));
+    let mut mode = Mode {
+        frequency_hz: pole.frequency_hz,
+        damping_ratio: pole.damping_ratio,
+        damped_frequency_hz: pole.damped_frequency_hz,
+        eigenvalue: pole.continuous,
+        output_norm: pole.output_norm,
+        shape,
+        complexity,
+        mac: None,
+        reference_mode: None,
+        reference_frequency_hz: None,
+        frequency_error: None,
+        stable_orders: None,
+    };
+    let row = reference.map(|r| {
+        let row: Vec<f64> = r
+            .shapes
+            .iter()
+            .map(|s| modal::mac(&mode.shape, s))
+            .collect();
+        if let Some((q, &best)) = row.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) {
+            mode.mac = Some(best);
+            mode.reference_mode = Some(q);
+            mode.reference_frequency_hz = Some(r.frequencies_hz[q]);
+            mode.frequency_error =
+                Some((mode.frequency_hz - r.frequencies_hz[q]) / r.frequencies_hz[q]);
+        }
+        row
+    });
+    (mode, row)
+}
+
+/// Identify the modes of `data` at order `opts.n4sid.order`: POD (if asked), N4SID, pole filtering
+/// (conjugate pairs, 0 < ζ < ζ_max), then the paper's selection of the modes whose columns of C·E have the
+/// largest norms (as many as POD modes unless `opts.modal.max_modes` says otherwise), shapes U_r·C·E made
+/// real, MAC against `reference`, and the NRMSE of each identified output.
+pub fn identify(
+    data: &IdData,
+    opts: &IdentifyOptions,
+    reference: Option<&ReferenceModes>,
+) -> Result<Identification, SysidError> {
+    let order = opts.n4sid.order;
+    let prep = prepare(data, opts, order, reference)?;
+    let ss = prep.sub.estimate(order, opts.n4sid.feedthrough)?;
+    let all = modal::poles(&ss, opts.modal.zeta_max)?;
+    let count = opts.modal.max_modes.unwrap_or(prep.y.nrows());
+    let selected = modal::select_by_output_norm(&all, count);
+    let mut warnings = prep
+        .pod
+        .as_ref()
+        .map(|p| p.warnings.clone())
+        .unwrap_or_default();
+    let physical = all
+        .iter()
+        .filter(|p| p.status == modal::PoleStatus::Physical)
+        .count();
+    if physical < count {
+        let msg = format!(
+            "order {order} gives {physical} physical pole pair(s), fewer than the {count} modes asked for; \
+             raise the order or check the excitation"
+        );
+        tracing::warn!("{msg}");
+        warnings.push(msg);
+    }
+    let mut modes = Vec::with_capacity(selected.len());
+    let mut mac_rows = Vec::new();
+    for p in &selected {
+        let (mode, row) = make_mode(p, prep.pod.as_ref(), reference);
+        modes.push(mode);
+        if let Some(r) = row {
+            mac_rows.push(r);
+        }
+    }
+    let x0 = modal::initial_state(&ss, prep.u.as_ref(), prep.y.as_ref());
+    let simulated = ss.simulate(prep.u.as_ref(), &x0);
+    let fits = modal::nrmse(prep.y.as_ref(), simulated.as_ref())
+        .into_iter()
+        .zip(&prep.y_names)
+        .map(|(e, name)| OutputFit {
+            name: name.clone(),
+            nrmse: e,
+            fit_percent: 100.0 * (1.0 - e),
+        })
+        .collect();
+    Ok(Identification {
+        modes,
+        dt: data.dt,
+        samples: data.len(),
+        inputs: data.input_names.clone(),
+        outputs: data.output_names.clone(),
+        order,
+        horizon: prep.sub.horizon(),
+        weighting: opts.n4sid.weighting,
+        singular_values: prep.sub.singular_values().to_vec(),
+        poles: all,
+        fits,
+        mac_matrix: reference.map(|_| mac_rows),
+        model: ss,
+        warnings,
+        measured: prep.y,
+        simulated,
+        pod: prep.pod,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sysid::verification::ShearFrame;
+    use crate::sysid::{PodRank, PodReference};
+
+    fn shear_data() -> IdData {
+        // ref: shared/reference/sysid.md §3 — 5 force inputs, displacement outputs, ZOH Δt = 0.01 s,
+        // N = 6000, unit white-noise inputs, output noise 5 % of each channel's standard deviation.
+        ShearFrame::default()
+            .simulate(6000, 0.01, 12345, 0.05, 987654321)
+            .unwrap()
+    }
+
+    fn shear_opts(p: PodRank, order: usize) -> IdentifyOptions {
+        IdentifyOptions {
+            pod: Some(PodOptions {
+                reference: PodReference::Mean,
+                rank: p,
+                warn_energy: 1e-3,
+            }),
+            n4sid: N4sidOptions {
+                order,
+                horizon: Some(20),
+                ..Default::default()
+            },
+            modal: ModalOptions::default(),
+        }
+    }
+
+    /// 5-DOF shear frame, 5 % output noise, 5 POD modes, robust N4SID with i = 20 (sysid.md §3): every
+    /// frequency within 0.1 % of the eigensolution, every damping ratio within 0.002 of 0.02, every MAC above
+    /// 0.999 — at order 10 and at order 18 (where the column-norm rule must pick the 5 structural modes).
+    #[test]
+    fn shear_frame_five_pod_modes() {
+        // ref: shared/reference/sysid.md §3 (suggested thresholds)
+        let data = shear_data();
+        let truth = ShearFrame::default().modes().unwrap();
+        for order in [10, 18] {
+            let id = identify(&data, &shear_opts(PodRank::Modes(5), order), Some(&truth)).unwrap();
+            assert_eq!(id.modes.len(), 5, "order {order}: {} modes", id.modes.len());
+            for (q, m) in id.modes.iter().enumerate() {
+                let f_ref = truth.frequencies_hz[q];
+                let df = (m.frequency_hz - f_ref) / f_ref;
+                println!(
+                    "order {order} mode {}: f = {:.5} Hz ({:+.4} %), zeta = {:.5}, MAC = {:.6}",
+                    q + 1,
+                    m.frequency_hz,
+                    100.0 * df,
+                    m.damping_ratio,
+                    m.mac.unwrap()
+                );
+                assert!(
+                    df.abs() < 1e-3,
+                    "order {order} mode {q}: f = {} vs {f_ref}",
+                    m.frequency_hz
+                );
+                assert!(
+                    (m.damping_ratio - 0.02).abs() < 0.002,
+                    "order {order} mode {q}: zeta = {}",
+                    m.damping_ratio
+                );
+                assert_eq!(m.reference_mode, Some(q));
+                assert!(
+                    m.mac.unwrap() > 0.999,
+                    "order {order} mode {q}: MAC = {:?}",
+                    m.mac
+                );
+            }
+            for fit in &id.fits {
+                println!("order {order} {}: NRMSE {:.4}", fit.name, fit.nrmse);
+            }
+            // Each POD coefficient carries ≥ 0.28 % of the energy and 5 % noise: the simulated fit must beat
+            // NRMSE 0.5 on every coefficient (a model without the right dynamics is near 1).
+            assert!(id.fits.iter().all(|f| f.nrmse < 0.5), "fits {:?}", id.fits);
+        }
+    }
+
+    /// With a 99 % energy rule the POD keeps 3 modes (sysid.md §3: cumulative energy 0.94577, 0.98652,
+    /// 0.99368, … for that draw; here within 0.01 of those) and warns that it drops modes the data contain.
+    #[test]
+    fn shear_frame_energy_rule_warns() {
+        // ref: shared/reference/sysid.md §3
+        let data = shear_data();
+        let id = identify(&data, &shear_opts(PodRank::Energy(0.99), 10), None).unwrap();
+        let pod = id.pod.as_ref().unwrap();
+        println!("cumulative energy {:?}", pod.cumulative_energy);
+        for (c, r) in pod
+            .cumulative_energy
+            .iter()
+            .zip([0.94577, 0.98652, 0.99368, 0.99720, 1.0])
+        {
+            assert!((c - r).abs() < 0.01, "cumulative energy {c} vs {r}");
+        }
+        assert_eq!(pod.rank, 3);
+        assert!(
+            !id.warnings.is_empty() && id.warnings[0].contains("drops mode(s) 4"),
+            "{:?}",
+            id.warnings
+        );
+        assert!(id.modes.len() <= 3);
+    }
+
+    /// Bad input at the top level: a reference with a different DOF count, NaN in the data, too few
+    /// snapshots for the horizon, missing inputs.
+    #[test]
+    fn identify_bad_input() {
+        let data = ShearFrame::default()
+            .simulate(600, 0.01, 1, 0.0, 2)
+            .unwrap();
+        let opts = shear_opts(PodRank::Modes(5), 10);
+        let mut truth = ShearFrame::default().modes().unwrap();
+        truth.shapes[2].pop();
+        let e = identify(&data, &opts, Some(&truth)).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SysidError::ReferenceShape {
+                    mode: 2,
+                    expected: 5,
+                    found: 4
+                }
+            ),
+            "{e}"
+        );
+        let mut bad = data.clone();
+        bad.outputs[42][3] = f64::NAN;
+        let e = identify(&bad, &opts, None).unwrap_err();
+        assert!(
+            matches!(&e, SysidError::NonFinite { sample: 42, channel, .. } if channel == "q4"),
+            "{e}"
+        );
+        // Horizon 20, 5 inputs, 5 outputs: 2·20 − 1 + 2·20·10 = 439 samples needed.
+        let short = data.window(None, Some(3.0)).unwrap();
+        let e = identify(&short, &opts, None).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SysidError::TooFewSnapshots {
+                    needed: 439,
+                    available: 301,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let mut none = data.clone();
+        none.input_names.clear();
+        none.inputs.iter_mut().for_each(|u| u.clear());
+        assert!(matches!(
+            identify(&none, &opts, None),
+            Err(SysidError::MissingInputs)
+        ));
+    }
+
+    /// Noise-free shear frame written to CSV, read back, identified without POD from all 5 displacement
+    /// channels at order 10: frequencies within 1e-6 relative of the eigensolution (ZOH is exact), damping
+    /// within 1e-6 of 0.02, NRMSE below 1e-6 on every output (the model reproduces the data).
+    #[test]
+    fn csv_round_trip_noise_free() {
+        // ref: shared/reference/sysid.md §3 (system), analytic exactness of noise-free identification
+        let data = ShearFrame::default()
+            .simulate(3000, 0.01, 77, 0.0, 0)
+            .unwrap();
+        let mut text = String::from("t,F1,F2,F3,F4,F5,q1,q2,q3,q4,q5\n");
+        for k in 0..data.len() {
+            let row: Vec<String> = data.inputs[k]
+                .iter()
+                .chain(&data.outputs[k])
+                .map(|v| format!("{v:e}"))
+                .collect();
+            text.push_str(&format!("{},{}\n", data.time(k), row.join(",")));
+        }
+        let inputs: Vec<String> = (1..=5).map(|i| format!("F{i}")).collect();
+        let back = crate::sysid::csv::parse_csv(&text)
+            .unwrap()
+            .select(&inputs, None)
+            .unwrap();
+        assert_eq!(back.output_names, data.output_names);
+        let opts = IdentifyOptions {
+            pod: None,
+            n4sid: N4sidOptions {
+                order: 10,
+                horizon: Some(10),
+                ..Default::default()
+            },
+            modal: ModalOptions::default(),
+        };
+        let truth = ShearFrame::default().modes().unwrap();
+        let id = identify(&back, &opts, Some(&truth)).unwrap();
+        assert_eq!(id.modes.len(), 5);
+        for (q, m) in id.modes.iter().enumerate() {
+            let df = (m.frequency_hz - truth.frequencies_hz[q]) / truth.frequencies_hz[q];
+            println!(
+                "noise-free mode {}: df {df:.2e}, zeta {:.9}, MAC {:.12}",
+                q + 1,
+                m.damping_ratio,
+                m.mac.unwrap()
+            );
+            assert!(df.abs() < 1e-6, "mode {q}: df = {df}");
+            assert!(
+                (m.damping_ratio - 0.02).abs() < 1e-6,
+                "mode {q}: zeta = {}",
+                m.damping_ratio
+            );
+            assert!(m.mac.unwrap() > 1.0 - 1e-9);
+        }
+        for f in &id.fits {
+            println!("noise-free {}: NRMSE {:.2e}", f.name, f.nrmse);
+            assert!(f.nrmse < 1e-6, "{}: NRMSE {}", f.name, f.nrmse);
+        }
+    }
+}

@@ -1,0 +1,196 @@
+//! Writing a run to MCAP: protobuf schemas embedded, one channel per topic,
+//! `log_time` = simulation time, zstd chunks flushed at least every second.
+
+use prost::{Message, Name};
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Largest wall-clock interval between two flushed chunks.
+pub const FLUSH_INTERVAL: Duration = Duration::from_millis(500);
+
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    #[error("recording {path}: {source}")]
+    Mcap {
+        path: PathBuf,
+        #[source]
+        source: mcap::McapError,
+    },
+    #[error("creating recording {path}: {source}")]
+    Create {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Simulation time in seconds → MCAP `log_time` in nanoseconds.
+pub fn sim_time_ns(t: f64) -> u64 {
+    (t.max(0.0) * 1e9).round() as u64
+}
+
+/// An MCAP file being written.
+pub struct Recorder {
+    path: PathBuf,
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    schemas: HashMap<String, u16>,
+    channels: HashMap<String, u16>,
+    sequence: u32,
+    last_flush: Instant,
+}
+
+impl Recorder {
+    /// Create (or truncate) `path`, creating its directory.
+    pub fn create(path: &Path) -> Result<Self, WriteError> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|source| WriteError::Create {
+                path: path.into(),
+                source,
+            })?;
+        }
+        let file = File::create(path).map_err(|source| WriteError::Create {
+            path: path.into(),
+            source,
+        })?;
+        let writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("slipstream")
+            .library(concat!("slipstream-recordings ", env!("CARGO_PKG_VERSION")))
+            .chunk_size(Some(4 << 20))
+            .create(BufWriter::new(file))
+            .map_err(|source| WriteError::Mcap {
+                path: path.into(),
+                source,
+            })?;
+        Ok(Recorder {
+            path: path.into(),
+            writer: Some(writer),
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            sequence: 0,
+            last_flush: Instant::now(),
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn err(&self, source: mcap::McapError) -> WriteError {
+        WriteError::Mcap {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    fn writer(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
+        // The writer is only taken by `finish`, which consumes the recorder.
+        self.writer.as_mut().expect("recorder used after finish")
+    }
+
+    fn channel_for<M: Name>(&mut self, topic: &str) -> Result<u16, WriteError> {
+        if let Some(id) = self.channels.get(topic) {
+            return Ok(*id);
+        }
+        let name = M::full_name();
+        let schema = match self.schemas.get(&name) {
+            Some(id) => *id,
+            None => {
+                let id = self
+                    .writer()
+                    .add_schema(&name, "protobuf", schemas::FILE_DESCRIPTOR_SET)
+                    .map_err(|e| self.err(e))?;
+                self.schemas.insert(name, id);
+                id
+            }
+        };
+        let id = self
+            .writer()
+            .add_channel(schema, topic, "protobuf", &BTreeMap::new())
+            .map_err(|e| self.err(e))?;
+        self.channels.insert(topic.to_string(), id);
+        Ok(id)
+    }
+
+    /// Record `msg` on `topic` at simulation time `t` (s).
+    pub fn write<M: Message + Name>(
+        &mut self,
+        topic: &str,
+        t: f64,
+        msg: &M,
+    ) -> Result<(), WriteError> {
+        let channel_id = self.channel_for::<M>(topic)?;
+        let time = sim_time_ns(t);
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time: time,
+            publish_time: time,
+        };
+        self.sequence += 1;
+        let data = msg.encode_to_vec();
+        self.writer()
+            .write_to_known_channel(&header, &data)
+            .map_err(|e| self.err(e))?;
+        if self.last_flush.elapsed() >= FLUSH_INTERVAL {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Write a metadata record.
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), WriteError> {
+        let record = mcap::records::Metadata {
+            name: name.into(),
+            metadata: entries,
+        };
+        self.writer()
+            .write_metadata(&record)
+            .map_err(|e| self.err(e))
+    }
+
+    /// Attach a file.
+    pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<(), WriteError> {
+        let attachment = mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: name.into(),
+            media_type: media_type.into(),
+            data: std::borrow::Cow::Borrowed(data),
+        };
+        self.writer().attach(&attachment).map_err(|e| self.err(e))
+    }
+
+    /// End the current chunk and push it to disk, so a crash keeps everything so far.
+    pub fn flush(&mut self) -> Result<(), WriteError> {
+        self.writer().flush().map_err(|e| self.err(e))?;
+        self.last_flush = Instant::now();
+        Ok(())
+    }
+
+    /// Write the summary and close the file.
+    pub fn finish(mut self) -> Result<PathBuf, WriteError> {
+        if let Some(mut w) = self.writer.take() {
+            w.finish().map_err(|e| self.err(e))?;
+        }
+        Ok(self.path.clone())
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        // A recorder dropped on an error path still leaves a complete file.
+        if let Some(mut w) = self.writer.take() {
+            if let Err(e) = w.finish() {
+                tracing::warn!("finishing {}: {e}", self.path.display());
+            }
+        }
+    }
+}

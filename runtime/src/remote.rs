@@ -1,0 +1,278 @@
+//! The coordinator's side of the protocol: a handle on one node of the run,
+//! with liveliness tracking and explicit timeouts on every query.
+
+use prost::Message;
+use schemas::keys::{self, Verb};
+use schemas::v1;
+use std::collections::HashMap;
+use std::process::Child;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::query::{ConsolidationMode, QueryTarget};
+use zenoh::sample::SampleKind;
+use zenoh::{Session, Wait};
+
+/// Why talking to a node failed. Each variant names the node.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error("the {role} node died ({how}) while answering {verb}")]
+    Died {
+        role: String,
+        verb: String,
+        how: String,
+    },
+    #[error("the {role} node did not answer {verb} within its timeout of {timeout_s} s")]
+    Timeout {
+        role: String,
+        verb: String,
+        timeout_s: f64,
+    },
+    #[error("the {role} node answered {verb} with an error: {message}")]
+    Refused {
+        role: String,
+        verb: String,
+        message: String,
+    },
+    #[error("the {role} node sent an undecodable reply to {verb}: {detail}")]
+    Garbled {
+        role: String,
+        verb: String,
+        detail: String,
+    },
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+}
+
+/// Liveliness of every node of a run, fed by one liveliness subscriber.
+#[derive(Clone, Default)]
+pub struct Liveliness {
+    state: Arc<Mutex<HashMap<String, bool>>>,
+}
+
+impl Liveliness {
+    /// Watch `slipstream/<run>/alive/*` on `session`. Keep the returned guard alive.
+    pub fn watch(session: &Session, run: &str) -> Result<(Self, LivelinessGuard), NodeError> {
+        let me = Liveliness::default();
+        let state = me.state.clone();
+        let sub = session
+            .liveliness()
+            .declare_subscriber(keys::alive_any(run))
+            .history(true)
+            .callback(move |sample| {
+                let role = sample
+                    .key_expr()
+                    .as_str()
+                    .rsplit('/')
+                    .next()
+                    .unwrap_or_default()
+                    .to_string();
+                let alive = sample.kind() == SampleKind::Put;
+                if let Ok(mut s) = state.lock() {
+                    s.insert(role, alive);
+                }
+            })
+            .wait()
+            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        Ok((
+            me,
+            LivelinessGuard {
+                _sub: Box::new(sub),
+            },
+        ))
+    }
+
+    /// `Some(true)` alive, `Some(false)` seen and gone, `None` never seen.
+    pub fn status(&self, role: &str) -> Option<bool> {
+        self.state.lock().ok().and_then(|s| s.get(role).copied())
+    }
+}
+
+/// Keeps the liveliness subscriber declared.
+pub struct LivelinessGuard {
+    _sub: Box<dyn std::any::Any + Send>,
+}
+
+/// A node of the run as the coordinator sees it.
+pub struct RemoteNode {
+    pub role: String,
+    run: String,
+    session: Session,
+    liveliness: Liveliness,
+    /// The process, when the coordinator spawned it.
+    pub child: Option<Child>,
+}
+
+/// How often a pending query checks the node's liveliness and process.
+const POLL: Duration = Duration::from_millis(20);
+
+impl RemoteNode {
+    pub fn new(session: Session, liveliness: Liveliness, run: &str, role: &str) -> Self {
+        RemoteNode {
+            role: role.into(),
+            run: run.into(),
+            session,
+            liveliness,
+            child: None,
+        }
+    }
+
+    /// Wait until the node's liveliness token appears, or fail naming it.
+    pub fn wait_alive(&mut self, timeout: Duration) -> Result<(), NodeError> {
+        let start = Instant::now();
+        loop {
+            if self.liveliness.status(&self.role) == Some(true) {
+                return Ok(());
+            }
+            self.check_process("join")?;
+            if start.elapsed() > timeout {
+                return Err(NodeError::Timeout {
+                    role: self.role.clone(),
+                    verb: "join (liveliness token)".into(),
+                    timeout_s: timeout.as_secs_f64(),
+                });
+            }
+            std::thread::sleep(POLL);
+        }
+    }
+
+    /// Fail if the spawned process has exited or the token has gone.
+    fn check_process(&mut self, verb: &str) -> Result<(), NodeError> {
+        if let Some(child) = self.child.as_mut() {
+            if let Ok(Some(status)) = child.try_wait() {
+                return Err(NodeError::Died {
+                    role: self.role.clone(),
+                    verb: verb.into(),
+                    how: format!("process exited, {status}"),
+                });
+            }
+        }
+        if self.liveliness.status(&self.role) == Some(false) {
+            return Err(NodeError::Died {
+                role: self.role.clone(),
+                verb: verb.into(),
+                how: "its liveliness token disappeared".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Send `req` to the node's `verb` queryable and wait for the reply.
+    pub fn call<Rep: Message + Default>(
+        &mut self,
+        verb: Verb,
+        req: &impl Message,
+        timeout: Duration,
+    ) -> Result<Rep, NodeError> {
+        let pending = self.send(verb, req, timeout)?;
+        self.wait(pending)
+    }
+
+    /// Start a query without waiting (for the Jacobi scheme, several at once).
+    pub fn send(
+        &mut self,
+        verb: Verb,
+        req: &impl Message,
+        timeout: Duration,
+    ) -> Result<Pending, NodeError> {
+        let key = keys::node_verb(&self.run, &self.role, verb);
+        let replies = self
+            .session
+            .get(&key)
+            .payload(req.encode_to_vec())
+            .target(QueryTarget::All)
+            .consolidation(ConsolidationMode::None)
+            .timeout(timeout)
+            .wait()
+            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        Ok(Pending {
+            verb,
+            replies,
+            timeout,
+            started: Instant::now(),
+        })
+    }
+
+    /// Wait for a started query's reply.
+    pub fn wait<Rep: Message + Default>(&mut self, pending: Pending) -> Result<Rep, NodeError> {
+        let verb_name = pending.verb.as_str();
+        loop {
+            match pending.replies.recv_timeout(POLL) {
+                Ok(Some(reply)) => {
+                    return match reply.into_result() {
+                        Ok(sample) => {
+                            let bytes = sample.payload().to_bytes();
+                            Rep::decode(bytes.as_ref()).map_err(|e| NodeError::Garbled {
+                                role: self.role.clone(),
+                                verb: verb_name.into(),
+                                detail: e.to_string(),
+                            })
+                        }
+                        // Zenoh answers a query that ran out of time with an error reply.
+                        Err(_) if pending.started.elapsed() + POLL >= pending.timeout => {
+                            self.check_process(verb_name)?;
+                            Err(NodeError::Timeout {
+                                role: self.role.clone(),
+                                verb: verb_name.into(),
+                                timeout_s: pending.timeout.as_secs_f64(),
+                            })
+                        }
+                        Err(err) => Err(NodeError::Refused {
+                            role: self.role.clone(),
+                            verb: verb_name.into(),
+                            message: String::from_utf8_lossy(&err.payload().to_bytes())
+                                .into_owned(),
+                        }),
+                    };
+                }
+                Ok(None) => {
+                    self.check_process(verb_name)?;
+                }
+                Err(_) => {
+                    // The reply channel closed with no reply: zenoh's timeout, or no queryable.
+                    self.check_process(verb_name)?;
+                    return Err(NodeError::Timeout {
+                        role: self.role.clone(),
+                        verb: verb_name.into(),
+                        timeout_s: pending.timeout.as_secs_f64(),
+                    });
+                }
+            }
+        }
+    }
+
+    /// Kill the spawned process, if any (after a failure).
+    pub fn kill(&mut self) {
+        if let Some(child) = self.child.as_mut() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+
+    /// Wait for a spawned process to exit by itself, then kill it.
+    pub fn reap(&mut self, grace: Duration) {
+        if let Some(child) = self.child.as_mut() {
+            let start = Instant::now();
+            while start.elapsed() < grace {
+                if let Ok(Some(_)) = child.try_wait() {
+                    return;
+                }
+                std::thread::sleep(POLL);
+            }
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// A query in flight.
+pub struct Pending {
+    verb: Verb,
+    replies: zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>,
+    timeout: Duration,
+    started: Instant,
+}
+
+/// Reply status as an enum (unknown values read as ERROR).
+pub fn status(code: i32) -> v1::Status {
+    v1::Status::try_from(code).unwrap_or(v1::Status::Error)
+}

@@ -1,0 +1,81 @@
+//! Zenoh key expressions of a run. Every key starts with `slipstream/<run>/`, so
+//! nodes of another run can neither answer nor hear this one.
+
+/// Root of every key of a run.
+pub fn run_root(run: &str) -> String {
+    format!("slipstream/{run}")
+}
+
+/// Liveliness token a node declares while it is alive.
+pub fn alive(run: &str, role: &str) -> String {
+    format!("slipstream/{run}/alive/{role}")
+}
+
+/// Wildcard over the liveliness tokens of a run.
+pub fn alive_any(run: &str) -> String {
+    format!("slipstream/{run}/alive/*")
+}
+
+/// Queryable of one verb of a node: `describe`, `configure`, `step`, `save`, `restore`, `terminate`.
+pub fn node_verb(run: &str, role: &str, verb: Verb) -> String {
+    format!("slipstream/{run}/node/{role}/{}", verb.as_str())
+}
+
+/// The verbs a node answers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Verb {
+    Describe,
+    Configure,
+    Step,
+    Save,
+    Restore,
+    Terminate,
+}
+
+impl Verb {
+    pub const ALL: [Verb; 6] = [
+        Verb::Describe,
+        Verb::Configure,
+        Verb::Step,
+        Verb::Save,
+        Verb::Restore,
+        Verb::Terminate,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verb::Describe => "describe",
+            Verb::Configure => "configure",
+            Verb::Step => "step",
+            Verb::Save => "save",
+            Verb::Restore => "restore",
+            Verb::Terminate => "terminate",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Verb> {
+        Verb::ALL.into_iter().find(|v| v.as_str() == s)
+    }
+}
+
+/// Recording topic of a node's requests or replies for one verb:
+/// `<role>/<verb>/request|reply`. Bus replay republishes it under
+/// `slipstream/<replay run>/<topic>`.
+pub fn topic(role: &str, verb: Verb, dir: Direction) -> String {
+    format!("{role}/{}/{}", verb.as_str(), dir.as_str())
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Direction {
+    Request,
+    Reply,
+}
+
+impl Direction {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Direction::Request => "request",
+            Direction::Reply => "reply",
+        }
+    }
+}

@@ -1,0 +1,175 @@
+//! Nonlinear dynamics of the strain-based beam: the equations of motion
+//! Q_in(ε, ε̇, ε̈) + β·K_FF·ε̇ + K_FF·ε = R_F(ε), with Q_in = Σ J_qᵀ·(inertial load of q)
+//! = M_FF·ε̈ + (J_hεᵀ·M·J̇_hε·ε̇ and gyroscopic terms, all kept), integrated by the Newmark
+//! method with Newton iterations per step (ref: shared/reference/strain-beam.md "Equations of
+//! motion"; Newmark, J. Eng. Mech. Div. 85, 1959).
+//!
+//! Tangent used by Newton: M_FF/(β_N·h²) + γ_N/(β_N·h)·β·K_FF + K_FF. The load stiffness and the
+//! derivatives of the velocity terms are left out of the tangent (not of the residual), so the
+//! iterations converge to the exact discrete equations, linearly at a small rate.
+
+use nalgebra::Vector6;
+use serde::{Deserialize, Serialize};
+
+use super::dense::Lu;
+use super::inertia::MassPoints;
+use super::kinematics::Kinematics;
+use super::loads::Loads;
+use super::model::StrainBeam;
+use super::system::StrainSystem;
+use super::StrainError;
+
+/// State of the integrator at one instant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DynamicState {
+    pub time: f64,
+    pub strain: Vec<f64>,
+    pub rate: Vec<f64>,
+    pub accel: Vec<f64>,
+}
+
+/// What one step took.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    pub iterations: usize,
+    /// Final ‖Δε‖∞ / max(‖ε‖∞, 1e-12).
+    pub increment: f64,
+}
+
+/// J̇·ε̇ in twist form for every node and quadrature point: the directional derivative of the
+/// velocity twists along ε̇, by central differences with ‖h·ε̇‖∞ = 1e-6.
+pub fn bias_accelerations(beam: &StrainBeam, eps: &[f64], rate: &[f64]) -> (Vec<Vector6<f64>>, Vec<Vector6<f64>>) {
+    let amax = rate.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    let ne = beam.element_count();
+    if amax == 0.0 {
+        return (vec![Vector6::zeros(); ne + 1], vec![Vector6::zeros(); ne * super::kinematics::NG]);
+    }
+    let h = 1e-6 / amax;
+    let ep: Vec<f64> = eps.iter().zip(rate).map(|(e, r)| e + h * r).collect();
+    let em: Vec<f64> = eps.iter().zip(rate).map(|(e, r)| e - h * r).collect();
+    let (np, pp) = Kinematics::evaluate(beam, &ep).twists(beam, rate);
+    let (nm, pm) = Kinematics::evaluate(beam, &em).twists(beam, rate);
+    let k = 0.5 / h;
+    (
+        np.iter().zip(&nm).map(|(a, b)| (a - b) * k).collect(),
+        pp.iter().zip(&pm).map(|(a, b)| (a - b) * k).collect(),
+    )
+}
+
+impl StrainSystem {
+    /// Q_in(ε, ε̇, ε̈): generalised inertial force, with the kinematics of ε already evaluated.
+    pub fn inertial_force(&self, kin: &Kinematics, masses: &MassPoints, eps: &[f64], rate: &[f64], acc: &[f64]) -> Vec<f64> {
+        let tw = kin.twists(&self.beam, rate);
+        let mut at = kin.twists(&self.beam, acc);
+        let bias = bias_accelerations(&self.beam, eps, rate);
+        for (a, b) in at.0.iter_mut().zip(&bias.0) {
+            *a += b;
+        }
+        for (a, b) in at.1.iter_mut().zip(&bias.1) {
+            *a += b;
+        }
+        let w = masses.inertial_wrenches(kin, &tw, &at);
+        kin.generalised_force(&self.beam, &w.0, &w.1)
+    }
+
+    /// Residual of the equations of motion and the generalised mass at ε.
+    pub fn dynamic_residual(&self, eps: &[f64], rate: &[f64], acc: &[f64], loads: &Loads) -> (Vec<f64>, MassPoints, Kinematics) {
+        let kin = Kinematics::evaluate(&self.beam, eps);
+        let masses = MassPoints::new(&self.beam, &kin);
+        let q_in = self.inertial_force(&kin, &masses, eps, rate, acc);
+        let r_ext = loads.generalised_force(&self.beam, &kin, &self.reference, &masses, 1.0);
+        let k_eps = self.beam.stiffness_times(eps);
+        let k_rate = self.beam.stiffness_times(rate);
+        let r = (0..eps.len())
+            .map(|i| q_in[i] + self.damping_beta * k_rate[i] + k_eps[i] - r_ext[i])
+            .collect();
+        (r, masses, kin)
+    }
+
+    /// Consistent initial state: solve M_FF·ε̈₀ = R_F − K_FF·ε₀ − β·K_FF·ε̇₀ − Q_in(ε₀, ε̇₀, 0).
+    pub fn initial_state(&self, time: f64, strain: Vec<f64>, rate: Vec<f64>, loads: &Loads) -> Result<DynamicState, StrainError> {
+        loads.validate(&self.beam)?;
+        let zero = vec![0.0; strain.len()];
+        let (r, masses, kin) = self.dynamic_residual(&strain, &rate, &zero, loads);
+        let m = masses.generalised_mass(&self.beam, &kin);
+        let lu = Lu::new(&m, "generalised mass")?;
+        let a = lu.solve(&r, "generalised mass")?;
+        let accel = a.iter().map(|v| -v).collect();
+        Ok(DynamicState { time, strain, rate, accel })
+    }
+
+    /// One Newmark step of length `dt` with the loads held at their given values.
+    pub fn step(&self, state: &DynamicState, loads: &Loads, dt: f64) -> Result<(DynamicState, StepReport), StrainError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(StrainError::Load(format!("time step dt = {dt} must be positive")));
+        }
+        loads.validate(&self.beam)?;
+        let s = &self.settings;
+        let (g, b) = (s.newmark_gamma, s.newmark_beta);
+        let n = state.strain.len();
+        let (e0, v0, a0) = (&state.strain, &state.rate, &state.accel);
+        // Predictor: constant acceleration.
+        let mut eps: Vec<f64> = (0..n).map(|i| e0[i] + dt * v0[i] + 0.5 * dt * dt * a0[i]).collect();
+        let newmark = |eps: &[f64]| -> (Vec<f64>, Vec<f64>) {
+            let acc: Vec<f64> = (0..n)
+                .map(|i| (eps[i] - e0[i] - dt * v0[i]) / (b * dt * dt) - (0.5 / b - 1.0) * a0[i])
+                .collect();
+            let rate: Vec<f64> = (0..n).map(|i| v0[i] + dt * ((1.0 - g) * a0[i] + g * acc[i])).collect();
+            (rate, acc)
+        };
+        let scale_k = 1.0 + g / (b * dt) * self.damping_beta;
+        let emax0 = e0.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let mut last = f64::INFINITY;
+        for it in 1..=s.dynamic_max_iterations {
+            let (rate, acc) = newmark(&eps);
+            let (r, masses, kin) = self.dynamic_residual(&eps, &rate, &acc, loads);
+            if r.iter().any(|v| !v.is_finite()) {
+                return Err(StrainError::DynamicNotConverged {
+                    time: state.time + dt,
+                    iterations: it,
+                    increment: f64::NAN,
+                });
+            }
+            let m = masses.generalised_mass(&self.beam, &kin);
+            let tangent = m / (b * dt * dt) + &self.stiffness * scale_k;
+            let lu = Lu::new(&tangent, "dynamic tangent")?;
+            let dx = lu.solve(&r, "dynamic tangent")?;
+            let mut dmax = 0.0_f64;
+            for (e, d) in eps.iter_mut().zip(&dx) {
+                *e -= d;
+                dmax = dmax.max(d.abs());
+            }
+            let emax = eps.iter().fold(emax0, |m, v| m.max(v.abs())).max(1e-12);
+            last = dmax / emax;
+            if last <= s.dynamic_tolerance {
+                let (rate, accel) = newmark(&eps);
+                return Ok((
+                    DynamicState {
+                        time: state.time + dt,
+                        strain: eps,
+                        rate,
+                        accel,
+                    },
+                    StepReport {
+                        iterations: it,
+                        increment: last,
+                    },
+                ));
+            }
+        }
+        Err(StrainError::DynamicNotConverged {
+            time: state.time + dt,
+            iterations: s.dynamic_max_iterations,
+            increment: last,
+        })
+    }
+
+    /// Kinetic and strain energy of a state: T = ½·ε̇ᵀ·M_FF·ε̇ (summed over the mass points),
+    /// U = ½·εᵀ·K_FF·ε.
+    pub fn energy(&self, eps: &[f64], rate: &[f64]) -> (f64, f64) {
+        let kin = Kinematics::evaluate(&self.beam, eps);
+        let masses = MassPoints::new(&self.beam, &kin);
+        let tw = kin.twists(&self.beam, rate);
+        (masses.kinetic_energy(&kin, &tw.0, &tw.1), self.beam.strain_energy(eps))
+    }
+}

@@ -1,0 +1,229 @@
+//! Verification of the strain-based beam against reference results
+//! (shared/reference/benchmarks.md, xhale.md) and analytic solutions.
+
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+
+use super::kinematics::Kinematics;
+use super::loads::{LoadFrame, LoadKind, Loads, NodalLoad};
+use super::model::{SectionMass, StrainBeam};
+use super::system::{StrainSettings, StrainSystem};
+
+fn diag4(a: f64, b: f64, c: f64, d: f64) -> Matrix4<f64> {
+    Matrix4::from_diagonal(&Vector4::new(a, b, c, d))
+}
+
+/// Right-wing section frame: x_B = +y (span), y_B = −x (forward), z_B = +z.
+fn wing_frame() -> Matrix3<f64> {
+    Matrix3::from_columns(&[Vector3::y(), -Vector3::x(), Vector3::z()])
+}
+
+/// Patil–Hodges–Cesnik HALE wing (ref: shared/reference/benchmarks.md §1.1, AeroFlex column):
+/// L = 16 m, m = 0.75 kg/m, I11 (torsion) = 0.1, I33 (chordwise) = 0.1, I22 = 0 kg·m,
+/// EA = 1e10, GJ = 1e4, EI_flat = 2e4, EI_chord = 4e6.
+pub(crate) fn patil_wing(elements: usize) -> StrainBeam {
+    let mass = SectionMass {
+        m: 0.75,
+        cg: Vector3::zeros(),
+        inertia: Matrix3::from_diagonal(&Vector3::new(0.1, 0.0, 0.1)),
+    };
+    StrainBeam::uniform_cantilever(16.0, elements, wing_frame(), diag4(1e10, 1e4, 2e4, 4e6), mass)
+        .expect("valid Patil wing")
+}
+
+#[test]
+fn geradin_cardona_cantilever_matches_the_elastica() {
+    // ref: shared/reference/benchmarks.md §3.2: L = 5 m, EI = 9.346e6 N·m², P = 600 kN dead at
+    // the tip, perpendicular to the undeformed beam, inextensible and shear-rigid elastica:
+    // tip deflection 2.151504 m, shortening 0.595625 m, rotation 0.672162 rad. Tolerance 0.5 %.
+    // Inextensible: EA = 1e13 N (axial strain under 600 kN ≈ 6e-8).
+    let mass = SectionMass {
+        m: 0.0,
+        cg: Vector3::zeros(),
+        inertia: Matrix3::identity() * 10.0,
+    };
+    let beam = StrainBeam::uniform_cantilever(5.0, 40, Matrix3::identity(), diag4(1e13, 1e6, 9.346e6, 9.346e6), mass)
+        .expect("valid");
+    let sys = StrainSystem::new(beam, 0.0, StrainSettings::default());
+    let tip = sys.beam.node_count() - 1;
+    let loads = Loads {
+        nodal: vec![NodalLoad {
+            node: tip,
+            force: Vector3::new(0.0, 0.0, -6e5),
+            moment: Vector3::zeros(),
+            frame: LoadFrame::Body,
+            kind: LoadKind::Dead,
+        }],
+        ..Default::default()
+    };
+    let sol = sys.solve_static(&loads, None).expect("converges");
+    let nodes = Kinematics::node_poses(&sys.beam, &sol.strain);
+    let p = nodes[tip].position;
+    let wx = nodes[tip].frame.column(0);
+    let deflection = -p.z;
+    let shortening = 5.0 - p.x;
+    let rotation = (-wx.z).atan2(wx.x);
+    println!(
+        "Geradin–Cardona: deflection {deflection:.5} m (2.151504), shortening {shortening:.5} m (0.595625), \
+         rotation {rotation:.5} rad (0.672162); {} Newton iterations in {} load steps",
+        sol.iterations, sol.load_steps
+    );
+    for (got, want, what) in [
+        (deflection, 2.151504, "deflection"),
+        (shortening, 0.595625, "shortening"),
+        (rotation, 0.672162, "rotation"),
+    ] {
+        assert!(((got - want) / want).abs() < 5e-3, "{what}: {got} vs {want}");
+    }
+}
+
+#[test]
+fn patil_wing_clamped_frequencies() {
+    // ref: shared/reference/benchmarks.md §1.2 (closed form, rad/s): 1st flatwise 2.2428,
+    // 2nd flatwise 14.0555, 1st torsion 31.0456, 1st chordwise 31.7183, 3rd flatwise 39.3559.
+    // Tolerance 0.5 % (issue 4).
+    let sys = StrainSystem::new(patil_wing(40), 0.0, StrainSettings::default());
+    let modes = sys.modes(&vec![0.0; sys.dof()], None, 5).expect("modes");
+    let want = [2.243, 14.06, 31.05, 31.72, 39.36];
+    // Mode types: out-of-plane (κ_y), torsion (κ_x), in-plane (κ_z).
+    let kinds = [2, 2, 1, 3, 2];
+    for (i, m) in modes.iter().enumerate() {
+        let err = (m.omega - want[i]) / want[i];
+        println!("Patil mode {}: {:.4} rad/s (ref {}) error {:+.3} %", i + 1, m.omega, want[i], 100.0 * err);
+        assert!(err.abs() < 5e-3, "mode {}: {} vs {}", i + 1, m.omega, want[i]);
+        let dominant = (0..4)
+            .max_by(|&a, &b| m.energy_fraction[a].total_cmp(&m.energy_fraction[b]))
+            .unwrap_or(0);
+        assert_eq!(dominant, kinds[i], "mode {} type: energy {:?}", i + 1, m.energy_fraction);
+    }
+}
+
+/// The system of a case file in `cases/`.
+pub(crate) fn case_system(name: &str) -> StrainSystem {
+    let path = format!("{}/../cases/{name}", env!("CARGO_MANIFEST_DIR"));
+    let case = crate::case::StructureCase::load(std::path::Path::new(&path)).expect("case parses");
+    StrainSystem::from_config(&case.config).expect("valid strain model").0
+}
+
+#[test]
+fn xhale_clamped_undeformed_frequencies() {
+    // ref: shared/reference/xhale.md §10 (seed paper Table 2, UM/NAST): 0.5943 (1st bending),
+    // 2.5747 (1st torsion), 3.6986 (2nd bending), 4.4491 (1st in-plane), 6.5696 Hz (2nd
+    // torsion); each appears as a near-identical left/right pair. Tolerance 1.5 % (issue 4).
+    let sys = case_system("xhale-structural.toml");
+    let modes = sys.modes(&vec![0.0; sys.dof()], None, 10).expect("modes");
+    let want = [0.5943, 2.5747, 3.6986, 4.4491, 6.5696];
+    // Dominant strain energy: 2 = out-of-plane bending, 1 = torsion, 3 = in-plane bending.
+    let kinds = [2, 1, 2, 3, 1];
+    for (i, m) in modes.iter().enumerate() {
+        let k = i / 2;
+        let err = (m.frequency_hz - want[k]) / want[k];
+        println!(
+            "X-HALE mode {:2}: {:.4} Hz (ref {}) error {:+.2} %, energy [ext {:.2} tor {:.2} oop {:.2} ip {:.2}]",
+            i + 1,
+            m.frequency_hz,
+            want[k],
+            100.0 * err,
+            m.energy_fraction[0],
+            m.energy_fraction[1],
+            m.energy_fraction[2],
+            m.energy_fraction[3]
+        );
+        assert!(err.abs() < 0.015, "mode {}: {} Hz vs {}", i + 1, m.frequency_hz, want[k]);
+        let dominant = (0..4)
+            .max_by(|&a, &b| m.energy_fraction[a].total_cmp(&m.energy_fraction[b]))
+            .unwrap_or(0);
+        assert_eq!(dominant, kinds[k], "mode {} type: energy {:?}", i + 1, m.energy_fraction);
+    }
+}
+
+/// Tip deflection of a uniform Euler–Bernoulli cantilever under a step tip force F from rest,
+/// by modal superposition: w(L, t) = Σ_n 4F/(m·L·ω_n²)·(1 − cos ω_n t), with φ_n(L)² = 4 for
+/// modes normalised to ∫φ² = L and ω_n = (β_nL)²·√(EI/(m L⁴)) (ref: shared/reference/
+/// benchmarks.md §1.2 for β_nL; the higher roots by (2n−1)π/2).
+fn cantilever_step_response(f: f64, m: f64, l: f64, ei: f64, t: f64) -> f64 {
+    let roots = [1.875104, 4.694091, 7.854757, 10.995541];
+    (1..=30)
+        .map(|n| {
+            let bl = if n <= 4 { roots[n - 1] } else { (2.0 * n as f64 - 1.0) * std::f64::consts::FRAC_PI_2 };
+            let w = bl * bl * (ei / (m * l.powi(4))).sqrt();
+            4.0 * f / (m * l * w * w) * (1.0 - (w * t).cos())
+        })
+        .sum()
+}
+
+#[test]
+fn small_step_load_follows_the_linear_modal_response() {
+    // Linear limit (issue 4): a 0.05 N step tip force on the Patil wing (tip deflection
+    // 3.4 mm = 2e-4·L, deep in the linear range), from rest, undamped, over 1.5 periods of the
+    // first mode; reference the analytic modal response of the Euler–Bernoulli cantilever
+    // (EI = 2e4, m = 0.75, L = 16; benchmarks.md §1.1). Tolerance: 1 % of the peak response.
+    let sys = StrainSystem::new(patil_wing(32), 0.0, StrainSettings::default());
+    let tip = sys.beam.node_count() - 1;
+    let f = 0.05;
+    let loads = Loads {
+        nodal: vec![NodalLoad {
+            node: tip,
+            force: Vector3::new(0.0, 0.0, f),
+            moment: Vector3::zeros(),
+            frame: LoadFrame::Body,
+            kind: LoadKind::Dead,
+        }],
+        ..Default::default()
+    };
+    let n = sys.dof();
+    let mut state = sys.initial_state(0.0, vec![0.0; n], vec![0.0; n], &loads).expect("initial");
+    let period = 2.0 * std::f64::consts::PI / 2.2428;
+    let dt = period / 400.0;
+    let mut worst: f64 = 0.0;
+    let mut peak: f64 = 0.0;
+    for k in 1..=600 {
+        state = sys.step(&state, &loads, dt).expect("step").0;
+        let z = Kinematics::node_poses(&sys.beam, &state.strain)[tip].position.z;
+        let want = cantilever_step_response(f, 0.75, 16.0, 2e4, k as f64 * dt);
+        worst = worst.max((z - want).abs());
+        peak = peak.max(want.abs());
+    }
+    println!("linear limit: max |w − w_modal| = {:.3e} m, peak {:.4e} m, ratio {:.3} %", worst, peak, 100.0 * worst / peak);
+    assert!(worst < 0.01 * peak, "{worst} vs peak {peak}");
+}
+
+#[test]
+fn free_vibration_conserves_energy() {
+    // Undamped free vibration of the clamped X-HALE (cases/xhale-structural.toml, no gravity),
+    // released from the static deflection under 1 N up and 0.1 N·m nose-up twist at both
+    // wing tips, 2000 steps of dt = 2 ms (the case's step): total energy T + U must stay within
+    // 0.1 % of its initial value (issue 4). Newmark average acceleration conserves the energy
+    // of a linear system exactly; the drift measures the nonlinear terms and the Newton error.
+    let sys = case_system("xhale-structural.toml");
+    let tips = [32usize, 64];
+    let loads = Loads {
+        nodal: tips
+            .iter()
+            .map(|&n| NodalLoad {
+                node: n,
+                force: Vector3::new(0.0, 0.0, 1.0),
+                moment: Vector3::new(0.0, if n == 32 { 0.1 } else { -0.1 }, 0.0),
+                frame: LoadFrame::Body,
+                kind: LoadKind::Dead,
+            })
+            .collect(),
+        ..Default::default()
+    };
+    let eps0 = sys.solve_static(&loads, None).expect("static").strain;
+    let free = Loads::default();
+    let n = sys.dof();
+    let mut state = sys.initial_state(0.0, eps0, vec![0.0; n], &free).expect("initial");
+    let (t0, u0) = sys.energy(&state.strain, &state.rate);
+    let e0 = t0 + u0;
+    let mut worst: f64 = 0.0;
+    let mut iters = 0;
+    for _ in 0..2000 {
+        let (s, r) = sys.step(&state, &free, 0.002).expect("step");
+        iters += r.iterations;
+        state = s;
+        let (t, u) = sys.energy(&state.strain, &state.rate);
+        worst = worst.max(((t + u) - e0).abs() / e0);
+    }
+    println!("X-HALE free vibration: E0 = {e0:.6e} J, max drift {:.3e} ({:.4} %), {iters} Newton iterations", worst, 100.0 * worst);
+    assert!(worst < 1e-3, "energy drift {worst}");
+}

@@ -1,0 +1,216 @@
+//! Bad input and faults: each gets a clear error naming what and where, a
+//! non-zero exit, and a recording that still reads back.
+
+use recordings::Recording;
+use slipstream_tests::{bin, slipstream, stderr, step_replies, Scratch};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const NULL_CASE: &str = include_str!("../cases/null.toml");
+
+fn case_with(scratch: &Scratch, name: &str, edit: impl Fn(&str) -> String) -> String {
+    scratch
+        .write(name, &edit(NULL_CASE))
+        .to_string_lossy()
+        .into_owned()
+}
+
+#[test]
+fn unknown_key_is_refused_with_file_line_and_column() {
+    let s = Scratch::new("unknown-key");
+    let case = case_with(&s, "c.toml", |c| {
+        c.replace("dt = 0.01", "dt = 0.01\ntimestep = 2")
+    });
+    let out = slipstream(&["run", &case, "--out", &s.path("o.mcap").to_string_lossy()]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    // `timestep` is on line 6 of the edited case.
+    assert!(err.contains("c.toml:6:1"), "{err}");
+    assert!(err.contains("timestep"), "{err}");
+}
+
+#[test]
+fn malformed_toml_is_refused_with_its_position() {
+    let s = Scratch::new("malformed");
+    let case = case_with(&s, "c.toml", |c| c.replace("t_end = 0.5", "t_end = = 0.5"));
+    let out = slipstream(&["run", &case, "--out", &s.path("o.mcap").to_string_lossy()]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(err.contains("c.toml:4:"), "{err}");
+}
+
+#[test]
+fn missing_case_file_is_named() {
+    let out = slipstream(&["run", "no/such/case.toml"]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("no/such/case.toml"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn missing_node_program_is_named_with_its_role() {
+    let s = Scratch::new("missing-bin");
+    let case = case_with(&s, "c.toml", |c| {
+        c.replace(
+            "[nodes.aero]\nmodel = \"null\"",
+            "[nodes.aero]\nmodel = \"null\"\ncommand = [\"no-such-aero-program\"]",
+        )
+    });
+    let out = slipstream(&["run", &case, "--out", &s.path("o.mcap").to_string_lossy()]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("aero node") && err.contains("no-such-aero-program"),
+        "{err}"
+    );
+}
+
+#[test]
+fn unknown_model_is_refused_naming_what_the_node_offers() {
+    let s = Scratch::new("unknown-model");
+    let case = case_with(&s, "c.toml", |c| {
+        c.replace(
+            "[nodes.propeller]\nmodel = \"null\"",
+            "[nodes.propeller]\nmodel = \"warp-drive\"",
+        )
+    });
+    let out = slipstream(&["run", &case, "--out", &s.path("o.mcap").to_string_lossy()]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("no model `warp-drive`") && err.contains("null"),
+        "{err}"
+    );
+}
+
+#[test]
+fn mesh_size_mismatch_names_both_sides() {
+    let s = Scratch::new("mismatch");
+    let case = case_with(&s, "c.toml", |c| {
+        c.replace(
+            "[nodes.aero]\nmodel = \"null\"",
+            "[nodes.aero]\nmodel = \"null\"\nconfig = { mismatch_nodes = 9 }",
+        )
+    });
+    let out = slipstream(&["run", &case, "--out", &s.path("o.mcap").to_string_lossy()]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(err.contains("interface mismatch"), "{err}");
+    assert!(err.contains("aero") && err.contains("structure"), "{err}");
+    assert!(err.contains("[9, 3]") && err.contains("[17, 3]"), "{err}");
+}
+
+#[test]
+fn nan_load_is_refused_naming_node_step_and_channel() {
+    let s = Scratch::new("nan");
+    let out_file = s.path("o.mcap");
+    let case = case_with(&s, "c.toml", |c| {
+        c.replace(
+            "[nodes.aero]\nmodel = \"null\"",
+            "[nodes.aero]\nmodel = \"null\"\nconfig = { nan_at_step = 7 }",
+        )
+    });
+    let out = slipstream(&["run", &case, "--out", &out_file.to_string_lossy()]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(err.contains("aero") && err.contains("step 7"), "{err}");
+    assert!(err.contains("loads[aero].force"), "{err}");
+    // Everything up to the failure is in the recording.
+    let rec = Recording::open(&out_file).expect("recording readable");
+    assert!(rec.truncated.is_none(), "{:?}", rec.truncated);
+    assert_eq!(step_replies(&rec, "structure").len(), 7);
+}
+
+#[test]
+fn step_timeout_is_reported_with_node_and_step() {
+    let s = Scratch::new("timeout");
+    let case = case_with(&s, "c.toml", |c| {
+        c.replace("step_timeout_s = 5.0", "step_timeout_s = 0.5")
+            .replace(
+                "[nodes.structure.config]\nnodes = 17",
+                "[nodes.structure.config]\nnodes = 17\nsleep_at_step = 3\nsleep_s = 5.0",
+            )
+    });
+    let started = Instant::now();
+    let out = slipstream(&["run", &case, "--out", &s.path("o.mcap").to_string_lossy()]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("structure node did not answer step within its timeout of 0.5 s"),
+        "{err}"
+    );
+    assert!(err.contains("step 3"), "{err}");
+    // It gave up at the timeout, not after the node's 5 s stall.
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        started.elapsed()
+    );
+}
+
+/// Kill a node with SIGKILL mid-run: the coordinator names it, exits non-zero
+/// within 2 s, and the recording reads back up to the last finished step.
+#[test]
+fn killed_node_is_named_and_the_run_stops_within_two_seconds() {
+    let s = Scratch::new("killed");
+    let out_file = s.path("o.mcap");
+    let case = case_with(&s, "c.toml", |c| {
+        c.replace("t_end = 0.5", "t_end = 100.0").replace(
+            "[nodes.propeller]\nmodel = \"null\"",
+            "[nodes.propeller]\nmodel = \"null\"\nconfig = { step_sleep_s = 0.002 }",
+        )
+    });
+    let mut coordinator = Command::new(bin("slipstream"))
+        .args(["run", &case, "--out", &out_file.to_string_lossy()])
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start slipstream");
+    // The propeller's pid is in its recorded description once the run has started.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let pid = loop {
+        assert!(Instant::now() < deadline, "the run did not start");
+        std::thread::sleep(Duration::from_millis(100));
+        let Ok(rec) = Recording::open(&out_file) else {
+            continue;
+        };
+        let desc = rec
+            .decode_all::<schemas::v1::ConfigureReply>("propeller/configure/reply")
+            .ok()
+            .and_then(|v| v.into_iter().next())
+            .and_then(|(_, r)| r.description);
+        if let Some(d) = desc {
+            if step_replies(&rec, "structure").len() > 20 {
+                break d.pid;
+            }
+        }
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    let killed_at = Instant::now();
+    let status = Command::new("kill")
+        .args(["-9", &pid.to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    let out = coordinator.wait_with_output().expect("coordinator exit");
+    let took = killed_at.elapsed();
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(err.contains("propeller node died"), "{err}");
+    assert!(
+        took < Duration::from_secs(2),
+        "the coordinator took {took:?} to stop"
+    );
+    // The recording reads back, complete up to the last finished step.
+    let rec = Recording::open(&out_file).expect("recording readable after the failure");
+    let structure = step_replies(&rec, "structure");
+    assert!(structure.len() > 20);
+    for (k, r) in structure.iter().enumerate() {
+        assert_eq!(
+            r.step, k as u64,
+            "structure steps recorded in order without gaps"
+        );
+    }
+}

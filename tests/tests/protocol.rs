@@ -1,0 +1,217 @@
+//! The protocol and the recording, end to end with the null models: real
+//! processes over Zenoh, no physics.
+
+use prost::Message;
+use recordings::Recording;
+use schemas::v1;
+use slipstream_tests::{bin, comparable_payloads, slipstream, stderr, step_replies, Scratch};
+use std::process::{Command, Stdio};
+
+const NULL_CASE: &str = include_str!("../cases/null.toml");
+
+fn run_null(s: &Scratch, name: &str, case_text: &str, extra: &[&str]) -> Recording {
+    let case = s.write(&format!("{name}.toml"), case_text);
+    let out = s.path(&format!("{name}.mcap"));
+    let mut args = vec![
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = slipstream(&args);
+    assert!(o.status.success(), "slipstream run failed: {}", stderr(&o));
+    Recording::open(&out).expect("recording reads back")
+}
+
+#[test]
+fn every_request_and_reply_is_recorded_in_order() {
+    let s = Scratch::new("recorded");
+    let rec = run_null(&s, "null", NULL_CASE, &[]);
+    assert!(rec.truncated.is_none());
+    // t_end 0.5 s at dt 0.01 s: 50 steps for each of the three nodes.
+    for role in ["aero", "propeller", "structure"] {
+        let replies = step_replies(&rec, role);
+        assert_eq!(replies.len(), 50, "{role}");
+        assert!(replies.iter().all(|r| r.status == v1::Status::Ok as i32));
+        assert_eq!(rec.on(&format!("{role}/step/request")).count(), 50);
+        assert_eq!(rec.on(&format!("{role}/describe/reply")).count(), 1);
+        assert_eq!(rec.on(&format!("{role}/configure/reply")).count(), 1);
+    }
+    // log_time is simulation time: t_k = k·dt.
+    let times: Vec<u64> = rec
+        .on("structure/step/request")
+        .map(|m| m.log_time)
+        .collect();
+    assert_eq!(times[0], 0);
+    assert_eq!(times[49], 490_000_000);
+    // Staggered order within a step: aero, propeller, structure.
+    let order: Vec<&str> = rec
+        .messages
+        .iter()
+        .map(|m| rec.topic(m))
+        .filter(|t| t.ends_with("/step/request"))
+        .take(3)
+        .collect();
+    assert_eq!(
+        order,
+        [
+            "aero/step/request",
+            "propeller/step/request",
+            "structure/step/request"
+        ]
+    );
+    // The perturbation (node 16, from 0.25 s) reaches the structure from step 25 on.
+    let reqs = rec
+        .decode_all::<v1::StepRequest>("structure/step/request")
+        .unwrap();
+    let has_pert = |r: &v1::StepRequest| {
+        r.inputs.as_ref().is_some_and(|i| {
+            i.loads
+                .iter()
+                .any(|l| l.source == "perturbation" && l.node == [16])
+        })
+    };
+    assert!(!has_pert(&reqs[24].1));
+    assert!(has_pert(&reqs[25].1));
+    // Metadata: the case text and every node's description; the case attached.
+    let meta = rec
+        .metadata_named(recordings::RUN_METADATA)
+        .expect("run metadata");
+    assert_eq!(meta["case"], NULL_CASE);
+    assert_eq!(meta["node.aero.model"], "null");
+    assert!(meta["node.structure.description"].contains("beam_state"));
+    assert!(rec.attachments.iter().any(|a| a.0 == "null.toml"));
+    // Schemas are embedded: protobuf, with the full message names.
+    let schema_names: Vec<&str> = rec.channels.values().map(|c| c.schema.as_str()).collect();
+    assert!(schema_names.contains(&"slipstream.v1.StepReply"));
+}
+
+#[test]
+fn jacobi_runs_every_node_from_the_previous_step() {
+    let s = Scratch::new("jacobi");
+    let text = NULL_CASE.replace(
+        "step_timeout_s = 5.0",
+        "step_timeout_s = 5.0\nscheme = \"jacobi\"",
+    );
+    let rec = run_null(&s, "jacobi", &text, &[]);
+    let structure = rec
+        .decode_all::<v1::StepRequest>("structure/step/request")
+        .unwrap();
+    assert_eq!(structure.len(), 50);
+    // In Jacobi the structure's step-k request carries the aero loads of step k−1 (the
+    // configure outputs at step 0), so it is sent before the aero node answers step k.
+    let first_aero_reply = rec
+        .messages
+        .iter()
+        .position(|m| rec.topic(m) == "aero/step/reply")
+        .unwrap();
+    let first_structure_request = rec
+        .messages
+        .iter()
+        .position(|m| rec.topic(m) == "structure/step/request")
+        .unwrap();
+    assert!(first_structure_request < first_aero_reply);
+}
+
+#[test]
+fn two_runs_record_identical_payloads() {
+    let s = Scratch::new("determinism-null");
+    let a = run_null(&s, "a", NULL_CASE, &[]);
+    let b = run_null(&s, "b", NULL_CASE, &[]);
+    let (pa, pb) = (comparable_payloads(&a), comparable_payloads(&b));
+    assert_eq!(pa.len(), 300);
+    assert!(
+        pa == pb,
+        "payloads differ between two runs of the same case"
+    );
+}
+
+#[test]
+fn info_lists_channels_counts_span_and_models() {
+    let s = Scratch::new("info");
+    let text = NULL_CASE.replace(
+        "step_timeout_s = 5.0",
+        "step_timeout_s = 5.0\ncheckpoint_every = 10",
+    );
+    run_null(&s, "info", &text, &[]);
+    let out = slipstream(&["info", s.path("info.mcap").to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(v["nodes"]["structure"]["model"], "null");
+    let ch = v["channels"].as_array().unwrap();
+    let step = ch.iter().find(|c| c["topic"] == "aero/step/reply").unwrap();
+    assert_eq!(step["messages"], 50);
+    assert_eq!(step["schema"], "slipstream.v1.StepReply");
+    // Every 10 steps of 50: checkpoints at steps 10, 20, 30, 40, 50.
+    assert_eq!(
+        v["checkpoints"]["structure"],
+        serde_json::json!([10, 20, 30, 40, 50])
+    );
+    assert!((v["end_time_s"].as_f64().unwrap() - 0.5).abs() < 1e-9);
+    let text_out = slipstream(&["info", s.path("info.mcap").to_str().unwrap()]);
+    let t = String::from_utf8_lossy(&text_out.stdout);
+    assert!(
+        t.contains("aero/step/reply") && t.contains("model null"),
+        "{t}"
+    );
+}
+
+/// A node of another run, on the same Zenoh network, neither answers nor disturbs this one.
+#[test]
+fn a_node_of_another_run_cannot_answer_or_disturb() {
+    let s = Scratch::new("isolation");
+    let case = s.write("iso.toml", &NULL_CASE.replace("t_end = 0.5", "t_end = 1.0"));
+    let port = runtime::session::free_port("127.0.0.1").unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    // Stray nodes of run "other" join this coordinator's network first, for every role.
+    let strays: Vec<_> = ["structure", "aero", "propeller"]
+        .iter()
+        .map(|role| {
+            Command::new(bin("slipstream"))
+                .args([
+                    "node",
+                    role,
+                    "serve",
+                    "--run",
+                    "other",
+                    "--connect",
+                    &endpoint,
+                ])
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    let out = s.path("iso.mcap");
+    let o = slipstream(&[
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--listen",
+        &endpoint,
+        "--run-id",
+        "mine",
+    ]);
+    for mut p in strays {
+        let _ = p.kill();
+        let _ = p.wait();
+    }
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = Recording::open(&out).unwrap();
+    for role in ["structure", "aero", "propeller"] {
+        let replies = step_replies(&rec, role);
+        assert_eq!(replies.len(), 100);
+        assert!(replies.iter().all(|r| r.run_id == "mine"));
+        let d = v1::ConfigureReply::decode(
+            rec.on(&format!("{role}/configure/reply"))
+                .next()
+                .unwrap()
+                .data
+                .as_slice(),
+        )
+        .unwrap();
+        assert_eq!(d.status, v1::Status::Ok as i32);
+    }
+}
