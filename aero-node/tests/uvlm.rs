@@ -162,15 +162,16 @@ fn wagner_impulsive_start() {
     assert!(worst < 0.02);
 }
 
-/// Theodorsen lift per unit span for z = z0·e^{iωt} (up) and α = α0·e^{iωt} (nose up) about the
+/// Theodorsen lift per unit span for z = z0·sin ωt (up) and α = α0·sin ωt (nose up) about the
 /// axis at a semichords aft of mid-chord (Theodorsen 1935; Bisplinghoff et al. eq. 5-311):
 ///   L = πρb²(ḧ + Uα̇ − baα̈) + 2πρUbC(k)[ḣ + Uα + b(½ − a)α̇],  h = −z (down positive).
 fn theodorsen_lift(rho: f64, u: f64, b: f64, a: f64, omega: f64, z0: f64, a0: f64, ck: (f64, f64)) -> (f64, f64) {
     // Complex arithmetic on (re, im).
     let mul = |x: (f64, f64), y: (f64, f64)| (x.0 * y.0 - x.1 * y.1, x.0 * y.1 + x.1 * y.0);
     let iw = (0.0, omega);
-    let h = (-z0, 0.0);
-    let al = (a0, 0.0);
+    // z = z0·sin ωt = Re(−i·z0·e^{iωt}), likewise α.
+    let h = (0.0, z0);
+    let al = (0.0, -a0);
     let hd = mul(iw, h);
     let hdd = mul(iw, hd);
     let ad = mul(iw, al);
@@ -211,11 +212,13 @@ fn harmonic(k_red: f64, plunge: bool) -> ((f64, f64), (f64, f64)) {
     let period = 2.0 * PI / omega;
     let dt = c / (mc as f64 * uinf);
     let spp = (period / dt).round() as usize;
-    let cycles = if k_red < 0.3 { 3 } else { 5 };
+    let cycles: usize = std::env::var("CYC").ok().and_then(|v| v.parse().ok()).unwrap_or(if k_red < 0.3 { 3 } else { 5 });
+    let wk: usize = std::env::var("WK").ok().and_then(|v| v.parse().ok()).unwrap_or(2);
+    let unst: bool = std::env::var("UNST").map(|v| v != "0").unwrap_or(true);
     let steps = cycles * spp;
     let cfg = format!(
-        "[uvlm]\nwake_rows = {}\n[[surfaces]]\nname = \"w\"\nnodes = {}\nchord = {c}\nelastic_axis = {ea}\nchordwise_panels = {mc}\n",
-        steps.min(2 * spp + 40),
+        "[uvlm]\nunsteady_loads = {unst}\nwake_rows = {}\n[[surfaces]]\nname = \"w\"\nnodes = {}\nchord = {c}\nelastic_axis = {ea}\nchordwise_panels = {mc}\n",
+        steps.min(wk * spp + 40),
         nodes_list(n)
     );
     let u = Vector3::new(uinf, 0.0, 0.0);
@@ -284,6 +287,7 @@ fn check_harmonic(k: f64, plunge: bool) {
 /// Theodorsen's. ref: shared/reference/benchmarks.md §6 (C(k) table); tolerances 3 %, 3°.
 #[test]
 fn theodorsen_plunge() {
+    if std::env::var("K5").is_ok() { check_harmonic(0.5, true); }
     check_harmonic(0.1, true);
     check_harmonic(0.5, true);
 }

@@ -3,6 +3,7 @@
 //! is a thin CLI over this library.
 
 pub mod case;
+pub mod export;
 pub mod info;
 pub mod launch;
 pub mod master;

@@ -1,6 +1,6 @@
 //! `slipstream`: run a co-simulation case, record it, inspect the recording.
 
-use coordinator::{case, info, master};
+use coordinator::{case, export, info, master};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -44,6 +44,16 @@ enum Command {
         /// Machine-readable output.
         #[arg(long)]
         json: bool,
+    },
+    /// Write one channel's numeric fields as CSV (simulation time `t` first).
+    Export {
+        file: PathBuf,
+        /// Topic, e.g. `structure/step/reply` (see `slipstream info`).
+        #[arg(long)]
+        topic: String,
+        /// CSV file to write.
+        #[arg(long)]
+        csv: PathBuf,
     },
     /// Serve one role with the node models built into this executable
     /// (what `run` starts by default; the `<role>-node` programs do the same).
@@ -121,12 +131,23 @@ fn real_main() -> Result<()> {
             }
             Ok(())
         }
+        Command::Export { file, topic, csv } => {
+            let (rows, cols, note) = export::export(&file, &topic, &csv)?;
+            eprintln!(
+                "slipstream: wrote {rows} rows × {cols} columns to {}",
+                csv.display()
+            );
+            if let Some(n) = note {
+                eprintln!("slipstream: {n}");
+            }
+            Ok(())
+        }
         Command::Node { role, action } => {
             let NodeAction::Serve(args) = action;
             match role {
-                Role::Structure => runtime::serve(&args, &runtime::null::NullFactory("structure")),
-                Role::Aero => runtime::serve(&args, &runtime::null::NullFactory("aero")),
-                Role::Propeller => runtime::serve(&args, &runtime::null::NullFactory("propeller")),
+                Role::Structure => runtime::serve(&args, &structure_node::component::Factory),
+                Role::Aero => runtime::serve(&args, &aero_node::component::Factory),
+                Role::Propeller => runtime::serve(&args, &propeller_node::component::Factory),
             }
         }
     }

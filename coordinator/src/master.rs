@@ -65,6 +65,8 @@ pub struct Run<'a> {
     coupling: Coupling,
     step_times: Vec<f64>,
     node_program: Option<PathBuf>,
+    /// The files each role's config references, read once before any node starts.
+    files: BTreeMap<&'static str, Vec<(String, Vec<u8>)>>,
 }
 
 fn new_run_id(name: &str) -> String {
@@ -120,6 +122,14 @@ pub fn run(case: &LoadedCase, opts: &RunOptions) -> Result<RunSummary> {
         .wait()
         .map_err(|e| anyhow!("declaring the coordinator token: {e}"))?;
     let (liveliness, _guard) = Liveliness::watch(&session, &run_id)?;
+    // Read every referenced file first: a missing one is reported before any node starts.
+    let mut files = BTreeMap::new();
+    for role in ROLES
+        .into_iter()
+        .filter(|r| case.case.nodes.contains_key(*r))
+    {
+        files.insert(role, case.referenced_files(role)?);
+    }
     let recorder = Recorder::create(&opts.out)?;
     eprintln!(
         "slipstream: run {run_id}, listening on {listen}, recording {}",
@@ -136,6 +146,7 @@ pub fn run(case: &LoadedCase, opts: &RunOptions) -> Result<RunSummary> {
         coupling: Coupling::default(),
         step_times: Vec::new(),
         node_program: opts.node_program.clone(),
+        files,
     };
     let result = run
         .start(&liveliness, &connect, &listen, opts.no_spawn)
@@ -293,11 +304,12 @@ impl Run<'_> {
         order.extend(self.roles().into_iter().filter(|r| *r != "structure"));
         for role in order {
             let spec = &self.case.case.nodes[role];
-            let files = self
-                .case
-                .referenced_files(role)?
-                .into_iter()
-                .map(|(path, content)| v1::CaseFile { path, content })
+            let files = self.files[role]
+                .iter()
+                .map(|(path, content)| v1::CaseFile {
+                    path: path.clone(),
+                    content: content.clone(),
+                })
                 .collect();
             let req = v1::ConfigureRequest {
                 run_id: self.run_id.clone(),
@@ -370,7 +382,9 @@ impl Run<'_> {
                     else {
                         continue;
                     };
-                    if !out.shape.is_empty() && out.shape != input.shape {
+                    // The first dimension is the mesh size (nodes, hubs, ...); the rest describe
+                    // the entry (e.g. 3 components) and may be stated differently by each side.
+                    if !out.shape.is_empty() && out.shape[0] != input.shape[0] {
                         bail!(
                             "interface mismatch: the {reader} node ({}) reads {} with shape {:?}, \
                              but the {writer} node ({}) writes it with shape {:?}",

@@ -16,6 +16,7 @@ pub mod table;
 pub mod thrust_only;
 pub mod blade;
 pub mod inertia;
+pub mod isolated;
 pub mod ll_vvp;
 pub mod lattice;
 pub mod rotor;

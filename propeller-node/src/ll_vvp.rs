@@ -700,6 +700,20 @@ impl LlVvp {
             .collect()
     }
 
+    /// Velocity induced at `points` by the particles and the blades' bound vortices (no free stream).
+    pub fn induced_velocity(&self, t: f64, nodes: &[NodeMotion], points: &[[f64; 3]]) -> Result<Vec<V3>, PropellerError> {
+        let hms = self.motions(nodes)?;
+        let poses: Vec<BladePose> = self
+            .rotors
+            .iter()
+            .zip(&hms)
+            .map(|(r, hm)| r.pose(hm, r.azimuth(t, self.t0), &V3::zeros()))
+            .collect();
+        let seg = self.bound_segments(&poses);
+        let ind = induced_direct(points, self.state.particles.sources());
+        Ok(points.iter().zip(ind).map(|(p, i)| V3::from(i.u) + V3::from(seg.velocity(p))).collect())
+    }
+
     /// The particle field and the blades' bound vortices (wire form).
     pub fn particle_field(&self, t: f64, nodes: &[NodeMotion]) -> Result<v1::ParticleField, PropellerError> {
         let hms = self.motions(nodes)?;

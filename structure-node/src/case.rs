@@ -185,3 +185,56 @@ impl ModalReport {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_modal_report_has_the_driver_json_shape() {
+        // The driver's JSON: { "modes": [ { "frequency_hz", "type", "shape": { "displacement",
+        // "rotation" } } ], "nodes": n }. Checked on the Patil wing, whose first mode is the first
+        // flatwise bending at 0.35696 Hz (ref: shared/reference/benchmarks.md §1.2; 0.5 %),
+        // deflecting most at the tip.
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../cases/patil-hale-wing.toml");
+        let case = StructureCase::load(&path).expect("loads");
+        let beam = case.linear_beam("patil").expect("builds");
+        let modes = beam.modes(3).expect("modes");
+        let report = ModalReport::new("linear-modal", beam.model.node_count(), &modes);
+        let v = serde_json::to_value(&report).expect("serialises");
+        assert_eq!(v["nodes"], 33);
+        let m0 = &v["modes"][0];
+        let f = m0["frequency_hz"].as_f64().expect("frequency");
+        assert!((f - 0.35696).abs() < 0.005 * 0.35696, "{f}");
+        assert_eq!(m0["type"], "bending");
+        let disp = m0["shape"]["displacement"]
+            .as_array()
+            .expect("displacement");
+        assert_eq!(disp.len(), 33);
+        assert_eq!(
+            m0["shape"]["rotation"].as_array().map(|a| a.len()),
+            Some(33)
+        );
+        let z = |i: usize| disp[i][2].as_f64().unwrap_or(f64::NAN).abs();
+        assert!(z(32) > z(16) && z(16) > z(1) && z(0) == 0.0);
+    }
+
+    #[test]
+    fn other_tables_are_tolerated_and_errors_name_the_file() {
+        let text = "[run]\nname = \"x\"\n[nodes.aero]\nmodel = \"strip\"\nwhatever = 1\n\
+                    [nodes.structure]\nmodel = \"linear-modal\"\n[nodes.structure.config]\n\
+                    [[nodes.structure.config.beam.sections]]\nname = \"s\"\nea = 1.0\ngj = 1.0\n\
+                    ei_oop = 1.0\nei_ip = 1.0\n[[nodes.structure.config.beam.masses]]\nname = \"m\"\nm = 1.0\n\
+                    [[nodes.structure.config.beam.members]]\nname = \"a\"\nend = [0.0, 1.0, 0.0]\n\
+                    elements = 2\nsection = \"s\"\nmass = \"m\"\n";
+        let case = StructureCase::from_str(text, "x.toml").expect("parses");
+        assert_eq!(case.model, "linear-modal");
+        assert_eq!(case.config.modes, 10);
+        let bad = text.replace("elements = 2", "elements = 2\ncolour = 3");
+        let e = StructureCase::from_str(&bad, "x.toml")
+            .expect_err("unknown key")
+            .to_string();
+        assert!(e.contains("x.toml") && e.contains("colour"), "{e}");
+    }
+}

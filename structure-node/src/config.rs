@@ -204,10 +204,6 @@ pub struct LinearSettings {
     /// Element mass matrices: "consistent" (default) or "lumped".
     #[serde(default)]
     pub mass_matrix: MassMatrix,
-    /// Include transverse shear (Timoshenko) using each section's `ga`; sections without `ga`
-    /// stay shear-rigid. Default false (Euler–Bernoulli).
-    #[serde(default)]
-    pub shear: bool,
 }
 
 /// The beam: a tree of straight members from a clamped root.
@@ -292,8 +288,9 @@ pub struct SectionConfig {
     /// Out-of-plane–in-plane bending coupling, N·m².
     #[serde(default)]
     pub k34: f64,
-    /// Transverse shear stiffness GA (both directions), N, used only by a Timoshenko linear model
-    /// (`linear.shear = true`). Absent = shear-rigid.
+    /// Transverse shear stiffness GA (both directions), N. Carried as section data (SHARPy
+    /// gives it); both current models (`linear-modal` Euler–Bernoulli, `strain-based`) are
+    /// shear-rigid and do not use it.
     #[serde(default)]
     pub ga: Option<f64>,
 }
@@ -914,13 +911,44 @@ mass = "m"
         assert!(e.contains("node 4") && e.contains("pod"), "{e}");
         let e = parse(&wing("[[beam.members]]\nname = \"x\"\nparent = \"y\"\nend = [0.0, 0.0, 1.0]\nelements = 1\nsection = \"s\"\nmass = \"m\"\n[[beam.members]]\nname = \"y\"\nend = [0.0, 0.0, -1.0]\nelements = 1\nsection = \"s\"\nmass = \"m\"\n"));
         assert!(e.contains("'x'") && e.contains("disconnected"), "{e}");
-        let e = parse(
-            &base
-                .replace("k34", "k34")
-                .replace("ei_ip = 4e6", "ei_ip = 4e6\nk34 = 1e6"),
-        );
+        let e = parse(&base.replace("ei_ip = 4e6", "ei_ip = 4e6\nk34 = 1e6"));
         assert!(e.contains("positive definite"), "{e}");
         let e = parse(&base.replace("twist_deg = 5.0", "twist_deg = 5.0\nbogus = 1"));
         assert!(e.contains("bogus"), "{e}");
+    }
+
+    #[test]
+    fn joints_roots_and_names_are_checked() {
+        let parse = |s: &str| {
+            StructureConfig::from_toml_str(s)
+                .and_then(|c| BeamModel::from_config(&c.beam).map(|_| ()))
+                .expect_err("must be refused")
+                .to_string()
+        };
+        let base = wing("");
+        // A start that is not the parent's end.
+        let e = parse(&base.replace(
+            "parent = \"right\"",
+            "parent = \"right\"\nstart = [0.0, 1.0, 0.0]",
+        ));
+        assert!(e.contains("boom") && e.contains("parent's end"), "{e}");
+        // A start equal to the parent's end is accepted.
+        let ok = base.replace(
+            "parent = \"right\"",
+            "parent = \"right\"\nstart = [0.0, 2.0, 0.0]",
+        );
+        let cfg = StructureConfig::from_toml_str(&ok).expect("parses");
+        assert!(BeamModel::from_config(&cfg.beam).is_ok());
+        // Two root members at different points.
+        let e = parse(&wing("[[beam.members]]\nname = \"x\"\nstart = [1.0, 0.0, 0.0]\nend = [1.0, -1.0, 0.0]\nelements = 1\nsection = \"s\"\nmass = \"m\"\n"));
+        assert!(e.contains("'x'") && e.contains("root"), "{e}");
+        let e = parse(&base.replace("name = \"boom\"", "name = \"right\""));
+        assert!(e.contains("duplicate member name 'right'"), "{e}");
+        let e = parse(&base.replace("end = [1.0, 2.0, 0.0]", "end = [0.0, 2.0, 0.0]"));
+        assert!(e.contains("boom") && e.contains("length"), "{e}");
+        let e = parse(&base.replace("m = 0.75", "m = 0.0"));
+        assert!(e.contains("no mass"), "{e}");
+        let e = parse(&base.replace("twist_deg = 5.0", "frame_z = [0.0, 3.0, 0.0]"));
+        assert!(e.contains("right") && e.contains("frame_z"), "{e}");
     }
 }

@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use structure_node::case::{ModalReport, StructureCase};
 
 #[derive(Parser)]
@@ -30,17 +30,60 @@ enum Command {
         /// linear finite-element beam of the same beam data.
         #[arg(long)]
         model: Option<String>,
+        /// Linearise about this state: `undeformed` (default) or `static` (the nonlinear static
+        /// equilibrium under gravity and the driver loads; strain-based model only).
+        #[arg(long, default_value = "undeformed")]
+        about: String,
+    },
+    /// Nonlinear static equilibrium (strain-based model) under the case's gravity and the
+    /// driver loads of `[nodes.structure.config.strain].loads`.
+    Static {
+        /// Case file (reads `[nodes.structure]` and `[environment].gravity`).
+        case: PathBuf,
+        /// Write strains, node positions, displacements and orientations as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Nonlinear dynamics (strain-based model) from rest, undeformed, with gravity and the
+    /// driver loads applied as a step at t = 0. Writes JSON lines (time, Newton iterations,
+    /// energies, free-end positions), one per step.
+    Dynamic {
+        /// Case file (reads `[nodes.structure]`, `[environment].gravity` and `[run]`).
+        case: PathBuf,
+        /// Output file (JSON lines).
+        #[arg(long)]
+        out: PathBuf,
+        /// End time, s (default `[run].t_end`).
+        #[arg(long)]
+        t_end: Option<f64>,
+        /// Time step, s (default `[run].dt`).
+        #[arg(long)]
+        dt: Option<f64>,
     },
 }
 
 fn modal(
-    case_path: &PathBuf,
-    json: Option<&PathBuf>,
+    case_path: &Path,
+    json: Option<&Path>,
     modes: Option<usize>,
     model: Option<&str>,
+    about: &str,
 ) -> anyhow::Result<()> {
     let case = StructureCase::load(case_path)?;
     let model = model.unwrap_or(&case.model);
+    let about_static = match about {
+        "undeformed" => false,
+        "static" => true,
+        other => anyhow::bail!("--about {other}: use `undeformed` or `static`"),
+    };
+    if model == structure_node::strain::component::MODEL {
+        let count = Some(modes.unwrap_or(case.config.modes));
+        structure_node::strain::driver::run_modal(case_path, about_static, count, json)?;
+        return Ok(());
+    }
+    if about_static {
+        anyhow::bail!("--about static needs the strain-based model (the linear model has no deformed state)");
+    }
     let count = modes.unwrap_or(case.config.modes);
     let path = case_path.display().to_string();
     let modes = match model {
@@ -48,9 +91,6 @@ fn modal(
             let beam = case.linear_beam(&path)?;
             beam.modes(count).with_context(|| format!("{path}: modal analysis"))?
         }
-        "strain-based" => anyhow::bail!(
-            "{path}: model strain-based is not built yet; run with --model linear-modal for the linear FE modes of the same beam"
-        ),
         other => anyhow::bail!("{path}: unknown structure model '{other}'"),
     };
     let nodes = case
@@ -88,6 +128,17 @@ fn main() -> anyhow::Result<()> {
             json,
             modes,
             model,
-        } => modal(&case, json.as_ref(), modes, model.as_deref()),
+            about,
+        } => modal(&case, json.as_deref(), modes, model.as_deref(), &about),
+        Command::Static { case, json } => {
+            structure_node::strain::driver::run_static(&case, json.as_deref())?;
+            Ok(())
+        }
+        Command::Dynamic {
+            case,
+            out,
+            t_end,
+            dt,
+        } => Ok(structure_node::strain::driver::run_dynamic(&case, &out, t_end, dt)?),
     }
 }

@@ -94,7 +94,8 @@ pub fn compute(inp: &LoadInput) -> LoadOutput {
             for j in 0..n {
                 let mut net = gb(i as isize, j as isize) - gb(i as isize - 1, j as isize);
                 if i == lat.m {
-                    net -= gw0(j);
+                    // The newest wake row's leading segment lies on the trailing edge.
+                    net += gw0(j);
                 }
                 let (a, b) = (lat.v(i, j), lat.v(i, j + 1));
                 force_segs.push(ForceSegment {

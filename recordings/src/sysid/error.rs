@@ -138,6 +138,20 @@ pub enum SysidError {
         /// Number of values in the reference mode.
         found: usize,
     },
+    /// A reference modal file for a different number of beam nodes.
+    #[error(
+        "the reference modes are for {found} nodes but the data have {expected} nodes: the reference is for a \
+         different model"
+    )]
+    ReferenceNodes {
+        /// Nodes of the data.
+        expected: usize,
+        /// Nodes of the reference.
+        found: usize,
+    },
+    /// A reference modal file that is not the expected JSON.
+    #[error("reference modal JSON: {0}")]
+    ReferenceJson(String),
     /// Reference frequencies and shapes disagree in number.
     #[error("reference: {frequencies} frequencies but {shapes} shapes")]
     ReferenceCount {

@@ -32,7 +32,56 @@ pub struct ReferenceModes {
     pub shapes: Vec<Vec<f64>>,
 }
 
+/// The parts of structure-node's modal JSON report (`structure-node modal CASE --json`) that are used here.
+#[derive(Deserialize)]
+struct ModalReportJson {
+    nodes: usize,
+    modes: Vec<ModeJson>,
+}
+
+#[derive(Deserialize)]
+struct ModeJson {
+    frequency_hz: f64,
+    shape: ShapeJson,
+}
+
+#[derive(Deserialize)]
+struct ShapeJson {
+    displacement: Vec<[f64; 3]>,
+}
+
 impl ReferenceModes {
+    /// Reference modes from structure-node's modal JSON report, keeping the nodal displacements flattened
+    /// node-major, `[node0.x, node0.y, node0.z, node1.x, …]` (the order the outputs of the data must follow).
+    /// `nodes` is the data's node count; a report for another count is an error.
+    pub fn from_modal_json(text: &str, nodes: usize) -> Result<Self, SysidError> {
+        let rep: ModalReportJson =
+            serde_json::from_str(text).map_err(|e| SysidError::ReferenceJson(e.to_string()))?;
+        if rep.nodes != nodes {
+            return Err(SysidError::ReferenceNodes {
+                expected: nodes,
+                found: rep.nodes,
+            });
+        }
+        let mut out = Self {
+            frequencies_hz: Vec::new(),
+            shapes: Vec::new(),
+        };
+        for (q, m) in rep.modes.iter().enumerate() {
+            if m.shape.displacement.len() != nodes {
+                return Err(SysidError::ReferenceJson(format!(
+                    "mode {q} has {} nodal displacements for {nodes} nodes",
+                    m.shape.displacement.len()
+                )));
+            }
+            out.frequencies_hz.push(m.frequency_hz);
+            out.shapes
+                .push(m.shape.displacement.iter().flatten().copied().collect());
+        }
+        out.check(3 * nodes)?;
+        Ok(out)
+    }
+
     /// Check the counts and that every shape has `outputs` finite values.
     pub fn check(&self, outputs: usize) -> Result<(), SysidError> {
         if self.frequencies_hz.len() != self.shapes.len() {
@@ -195,6 +244,12 @@ pub(crate) fn prepare(
             message: "must be positive".into(),
         });
     }
+    if opts.modal.zeta_min.is_nan() || opts.modal.zeta_min >= opts.modal.zeta_max {
+        return Err(SysidError::BadOption {
+            name: "modal.zeta_min",
+            message: format!("{} must be below zeta_max", opts.modal.zeta_min),
+        });
+    }
     let len = data.len();
     let (pod, y, y_names) = match &opts.pod {
         Some(po) => {
@@ -301,7 +356,7 @@ pub fn identify(
     let order = opts.n4sid.order;
     let prep = prepare(data, opts, order, reference)?;
     let ss = prep.sub.estimate(order, opts.n4sid.feedthrough)?;
-    let all = modal::poles(&ss, opts.modal.zeta_max)?;
+    let all = modal::poles(&ss, &opts.modal)?;
     let count = opts.modal.max_modes.unwrap_or(prep.y.nrows());
     let selected = modal::select_by_output_norm(&all, count);
     let mut warnings = prep
@@ -309,6 +364,7 @@ pub fn identify(
         .as_ref()
         .map(|p| p.warnings.clone())
         .unwrap_or_default();
+    warnings.extend(prep.sub.warnings().iter().cloned());
     let physical = all
         .iter()
         .filter(|p| p.status == modal::PoleStatus::Physical)
@@ -572,6 +628,86 @@ mod tests {
         for f in &id.fits {
             println!("noise-free {}: NRMSE {:.2e}", f.name, f.nrmse);
             assert!(f.nrmse < 1e-6, "{}: NRMSE {}", f.name, f.nrmse);
+        }
+    }
+
+    /// structure-node's modal JSON is read node-major; a report for another node count is an error that
+    /// names both counts.
+    #[test]
+    fn modal_json_reference() {
+        let text = r#"{"model":"linear","nodes":2,"normalisation":"mass","modes":[
+            {"frequency_hz":1.5,"omega_rad_s":9.42,"type":"bending","energy":{},
+             "shape":{"displacement":[[0,0,0],[0.1,0.2,0.3]],"rotation":[[0,0,0],[0,0,0]]}}]}"#;
+        let r = ReferenceModes::from_modal_json(text, 2).unwrap();
+        assert_eq!(r.frequencies_hz, vec![1.5]);
+        assert_eq!(r.shapes[0], vec![0.0, 0.0, 0.0, 0.1, 0.2, 0.3]);
+        let e = ReferenceModes::from_modal_json(text, 111).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SysidError::ReferenceNodes {
+                    expected: 111,
+                    found: 2
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("111") && e.to_string().contains('2'));
+        assert!(matches!(
+            ReferenceModes::from_modal_json("{", 2),
+            Err(SysidError::ReferenceJson(_))
+        ));
+    }
+
+    /// The shape of the paper's X-HALE verification run (§4.2) on the shear frame: three loads (5, 1, 1 N on
+    /// DOFs 1, 3, 5) all stepped on at 1.5 s — linearly dependent inputs — noise-free, POD about the first
+    /// snapshot, 5 POD modes, order 18 with the default horizon and the column-norm selection. Damped
+    /// (ζ = 0.02) and undamped (ζ = 0, with zeta_min = −0.01): frequencies within 1e-6 relative, ζ within
+    /// 1e-6 of the truth, MAC > 1 − 1e-6 (noise-free identification is exact up to round-off), and a
+    /// warning about the dependent inputs.
+    #[test]
+    fn collinear_step_loads_like_xhale() {
+        // ref: shared/reference/sysid.md §3 (system); paper §4.2 (excitation)
+        for zeta in [0.02, 0.0] {
+            let sf = ShearFrame {
+                zeta,
+                ..Default::default()
+            };
+            let truth = sf.modes().unwrap();
+            let data = sf
+                .step_response(4000, 0.01, 1.5, &[(0, 5.0), (2, 1.0), (4, 1.0)])
+                .unwrap();
+            let mut opts = shear_opts(PodRank::Modes(5), 18);
+            opts.pod.as_mut().unwrap().reference = PodReference::First;
+            opts.n4sid.horizon = None;
+            opts.modal.zeta_min = -0.01;
+            let id = identify(&data, &opts, Some(&truth)).unwrap();
+            assert!(
+                id.warnings.iter().any(|w| w.contains("linearly dependent")),
+                "{:?}",
+                id.warnings
+            );
+            assert_eq!(id.modes.len(), 5, "zeta {zeta}: {:?}", id.poles);
+            for (q, m) in id.modes.iter().enumerate() {
+                let df = (m.frequency_hz - truth.frequencies_hz[q]) / truth.frequencies_hz[q];
+                println!(
+                    "steps, zeta {zeta}, mode {}: df {df:.2e}, zeta {:.3e}, MAC {:.10}",
+                    q + 1,
+                    m.damping_ratio,
+                    m.mac.unwrap()
+                );
+                assert!(df.abs() < 1e-6, "zeta {zeta} mode {q}: df = {df}");
+                assert!(
+                    (m.damping_ratio - zeta).abs() < 1e-6,
+                    "zeta {zeta} mode {q}: {}",
+                    m.damping_ratio
+                );
+                assert!(
+                    m.mac.unwrap() > 1.0 - 1e-6,
+                    "zeta {zeta} mode {q}: MAC {:?}",
+                    m.mac
+                );
+            }
         }
     }
 }

@@ -55,9 +55,20 @@ pub fn right_divide_pinv(x: MatRef<'_, f64>, a: MatRef<'_, f64>) -> Result<Mat<f
     Ok(x * pinv(a)?)
 }
 
-/// Orthonormal basis Q (c × r) of the row space of a full-row-rank A (r × c), from the thin QR of Aᵀ.
-pub fn row_space_basis(a: MatRef<'_, f64>) -> Mat<f64> {
-    a.transpose().qr().compute_thin_Q()
+/// Orthonormal basis Q (c × k) of the row space of A (r × c): the right singular vectors with
+/// σ > max(r, c)·ε·σ₁, so a rank-deficient A gets a basis of its actual row space.
+pub fn row_space_basis(a: MatRef<'_, f64>) -> Result<Mat<f64>, SysidError> {
+    let (r, c) = (a.nrows(), a.ncols());
+    if r == 0 || c == 0 {
+        return Ok(Mat::zeros(c, 0));
+    }
+    let svd = a
+        .thin_svd()
+        .map_err(|_| SysidError::Numerical("SVD (row space)"))?;
+    let s = svd.S().column_vector();
+    let tol = (r.max(c) as f64) * f64::EPSILON * s[0];
+    let k = (0..s.nrows()).filter(|&q| s[q] > tol).count();
+    Ok(svd.V().get(.., 0..k).to_owned())
 }
 
 /// X·Π_{A⊥} restricted to the first columns: X − (X·Q)·Qᵀ, where Q is an orthonormal basis of the row space of
@@ -111,7 +122,7 @@ mod tests {
             }
         }
         // X·Π_{A⊥} is orthogonal to the rows of A: (X − X/A·A)·Aᵀ = 0.
-        let q = row_space_basis(a.as_ref());
+        let q = row_space_basis(a.as_ref()).unwrap();
         let xp = remove_row_space(
             (&x + Mat::from_fn(3, 5, |i, j| (i * j) as f64)).as_ref(),
             q.as_ref(),

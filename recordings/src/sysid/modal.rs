@@ -33,14 +33,14 @@ pub fn frequency_damping(lambda_c: Cplx) -> (f64, f64) {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PoleStatus {
-    /// Complex pole with Im > 0, a conjugate partner and 0 < ζ < ζ_max: a candidate vibration mode.
+    /// Complex pole with Im > 0, a conjugate partner and ζ_min < ζ < ζ_max: a candidate vibration mode.
     Physical,
     /// The Im < 0 member of a conjugate pair (reported through its partner).
     Conjugate,
     /// A real eigenvalue, or a complex one without a conjugate partner (real positive λ_d gives ζ = 1, real
     /// negative λ_d the Nyquist frequency).
     Unpaired,
-    /// ζ ≤ 0: not decaying (unstable or undamped within round-off).
+    /// ζ ≤ ζ_min (0 by default): not decaying (unstable, or undamped within round-off).
     NonPositiveDamping,
     /// ζ ≥ ζ_max.
     OverDamped,
@@ -74,6 +74,10 @@ pub struct Pole {
 pub struct ModalOptions {
     /// Largest damping ratio of a structural mode.
     pub zeta_max: f64,
+    /// Poles with ζ ≤ zeta_min are rejected. The default 0 keeps decaying modes only (0 < ζ < ζ_max); an
+    /// undamped structure (identified ζ scatters around 0) or a flutter study (unstable modes, ζ < 0) needs a
+    /// negative value, e.g. −0.01 or −ζ_max.
+    pub zeta_min: f64,
     /// Number of modes kept by the column-norm rule; `None` keeps as many as there are POD modes (or outputs):
     /// "the number of frequencies determined should be no more than the number of POD modes" (paper §3.2).
     pub max_modes: Option<usize>,
@@ -83,13 +87,15 @@ impl Default for ModalOptions {
     fn default() -> Self {
         Self {
             zeta_max: 0.25,
+            zeta_min: 0.0,
             max_modes: None,
         }
     }
 }
 
 /// All eigenvalues of the model's A with frequencies, damping, the column-of-C·E norms and the filter verdicts.
-pub fn poles(ss: &StateSpace, zeta_max: f64) -> Result<Vec<Pole>, SysidError> {
+pub fn poles(ss: &StateSpace, opts: &ModalOptions) -> Result<Vec<Pole>, SysidError> {
+    let (zeta_min, zeta_max) = (opts.zeta_min, opts.zeta_max);
     let n = ss.order();
     let evd =
         ss.a.eigen()
@@ -139,7 +145,7 @@ pub fn poles(ss: &StateSpace, zeta_max: f64) -> Result<Vec<Pole>, SysidError> {
             PoleStatus::Unpaired
         } else if ld.1 < 0.0 {
             PoleStatus::Conjugate
-        } else if zeta <= 0.0 {
+        } else if zeta <= zeta_min {
             PoleStatus::NonPositiveDamping
         } else if zeta >= zeta_max {
             PoleStatus::OverDamped

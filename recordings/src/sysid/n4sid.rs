@@ -21,7 +21,7 @@
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize, Serializer};
 
-use super::lstsq::{pinv, remove_row_space, right_divide, right_divide_pinv, row_space_basis};
+use super::lstsq::{pinv, remove_row_space, right_divide_pinv, row_space_basis};
 use super::SysidError;
 
 /// The weighting matrices W₁, W₂ of the SVD step (VODM 1996, Table 4.1 / §4.3.2).
@@ -171,6 +171,10 @@ pub struct Subspace {
     u_svd: Mat<f64>,
     /// Singular values of the weighted projection.
     sv: Vec<f64>,
+    /// Independent input combinations ũ = P_rᵀ·S_u⁻¹(u − ū) (r × m, orthonormal rows).
+    input_map: Mat<f64>,
+    /// Warnings about the data (dependent inputs).
+    warnings: Vec<String>,
     u_mean: Vec<f64>,
     u_scale: Vec<f64>,
     y_mean: Vec<f64>,
@@ -289,6 +293,37 @@ impl Subspace {
             }
         }
 
+        // Independent input combinations: the thin SVD of the scaled inputs S_u⁻¹(u − ū) = P·Σ·Qᵀ keeps the r
+        // directions with σ_k > 1e-10·σ₁, ũ = P_rᵀ·S_u⁻¹(u − ū). Collinear inputs (e.g. loads that all step at
+        // the same instant) would otherwise make the future-input rows of the Hankel matrix singular.
+        let m_full = m;
+        let us = Mat::from_fn(m_full, nsamp, |a, k| (u[(a, k)] - u_mean[a]) / u_scale[a]);
+        let (input_map, warnings) = {
+            let svd = us
+                .thin_svd()
+                .map_err(|_| SysidError::Numerical("SVD (inputs)"))?;
+            let s = svd.S().column_vector();
+            let rank = (0..s.nrows())
+                .filter(|&q| s[q] > 1e-10 * s[0])
+                .count()
+                .max(1);
+            let map = svd.U().get(.., 0..rank).transpose().to_owned();
+            let mut w = Vec::new();
+            if rank < m_full {
+                let msg = format!(
+                    "the {m_full} inputs ({}) are linearly dependent: they span only {rank} independent \
+                     signal(s), so the model is identified from {rank} input combination(s) and B, D are the \
+                     minimum-norm split between the inputs",
+                    input_names.join(", ")
+                );
+                tracing::warn!("{msg}");
+                w.push(msg);
+            }
+            (map, w)
+        };
+        let ured = &input_map * &us;
+        let m = input_map.nrows();
+
         // Step 1–2: the transposed, scaled block Hankel matrix Hᵀ (j × 2i(m+l)) and its QR: Hᵀ = Q·R, L = Rᵀ.
         let j = nsamp - 2 * i + 1;
         let rows = 2 * i * (m + l);
@@ -296,7 +331,7 @@ impl Subspace {
         let ht = Mat::from_fn(j, rows, |c, row| {
             if row < 2 * i * m {
                 let (blk, a) = (row / m, row % m);
-                (u[(a, c + blk)] - u_mean[a]) / u_scale[a] * inv_sqrt_j
+                ured[(a, c + blk)] * inv_sqrt_j
             } else {
                 let rr = row - 2 * i * m;
                 let (blk, a) = (rr / l, rr % l);
@@ -320,7 +355,7 @@ impl Subspace {
         rp.get_mut(mi..mi + li, ..)
             .copy_from(r.get(ypast0..ypast0 + li, ..));
         let ru = r.get(mi..mi2, 0..mi2);
-        let qu = row_space_basis(ru);
+        let qu = row_space_basis(ru)?;
         let perp = |x: MatRef<'_, f64>| -> Mat<f64> {
             let mut out = x.to_owned();
             let head = remove_row_space(x.get(.., 0..mi2), qu.as_ref());
@@ -362,6 +397,9 @@ impl Subspace {
                 (&w1inv * &uu, sv)
             }
         };
+        if sv.first().is_none_or(|s| !s.is_finite()) {
+            return Err(SysidError::Numerical("SVD (weighted oblique projection)"));
+        }
         Ok(Self {
             m,
             l,
@@ -370,6 +408,8 @@ impl Subspace {
             r,
             u_svd,
             sv,
+            input_map,
+            warnings,
             u_mean,
             u_scale,
             y_mean,
@@ -380,6 +420,11 @@ impl Subspace {
     /// Singular values of the weighted oblique projection (the order is read from their gap).
     pub fn singular_values(&self) -> &[f64] {
         &self.sv
+    }
+
+    /// Warnings about the data (e.g. linearly dependent inputs).
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     /// Horizon i.
@@ -444,7 +489,8 @@ impl Subspace {
 
         // Step 5: A and C.
         let Regression { rhs, lhs, .. } = regress(&gam)?;
-        let sol = right_divide(lhs.as_ref(), rhs.as_ref());
+        // Pseudo-inverse: with step or few-harmonic inputs the regressor can be close to rank deficient.
+        let sol = right_divide_pinv(lhs.as_ref(), rhs.as_ref())?;
         let a = sol.get(0..n, 0..n).to_owned();
         let c = sol.get(n..n + l, 0..n).to_owned();
         let res = &lhs - &sol * &rhs;
@@ -523,7 +569,13 @@ impl Subspace {
         let pvec = Mat::from_fn(mi2 * nl, 1, |idx, _| p[(idx % nl, idx / nl)]);
         let sol = {
             use faer::linalg::solvers::SolveLstsq;
-            totm.qr().solve_lstsq(&pvec)
+            let s = totm.qr().solve_lstsq(&pvec);
+            if (0..s.nrows()).all(|k| s[(k, 0)].is_finite()) {
+                s
+            } else {
+                // Rank-deficient future inputs (e.g. a single step): minimum-norm solution instead.
+                pinv(totm.as_ref())? * &pvec
+            }
         };
         let mut b = Mat::<f64>::zeros(n, m);
         let mut d = Mat::<f64>::zeros(l, m);
@@ -538,8 +590,11 @@ impl Subspace {
             }
         }
 
-        // Undo the scaling: B·S_u⁻¹, S_y·C, S_y·D·S_u⁻¹; the residual covariance back in output units.
-        for jj in 0..m {
+        // Back to the original inputs: B·P_rᵀ·S_u⁻¹, S_y·C, S_y·D·P_rᵀ·S_u⁻¹; the residual covariance in
+        // output units.
+        let mut b = &b * &self.input_map;
+        let mut d = &d * &self.input_map;
+        for jj in 0..self.input_map.ncols() {
             for s in 0..n {
                 b[(s, jj)] /= self.u_scale[jj];
             }

@@ -16,8 +16,11 @@ use super::{IdData, SysidError};
 pub struct StabilisationOptions {
     /// Largest relative frequency change |f₁ − f₂|/f₁.
     pub frequency_tol: f64,
-    /// Largest relative damping change |ζ₁ − ζ₂|/ζ₁.
+    /// Largest relative damping change |ζ₁ − ζ₂|/|ζ₁|.
     pub damping_tol: f64,
+    /// Damping changes up to this absolute value always count as stable (lightly damped or undamped
+    /// structures, where the relative change of a ζ near 0 means nothing).
+    pub damping_abs_tol: f64,
     /// Smallest MAC between the output shapes C·ψ of the two poles.
     pub mac_min: f64,
     /// A mode is reported when its pole is fully stable at at least this many orders.
@@ -29,6 +32,7 @@ impl Default for StabilisationOptions {
         Self {
             frequency_tol: 0.01,
             damping_tol: 0.05,
+            damping_abs_tol: 0.002,
             mac_min: 0.98,
             min_stable_orders: 5,
         }
@@ -99,7 +103,7 @@ pub fn stabilisation(
     let mut out: Vec<OrderPoles> = Vec::with_capacity(hi - lo + 1);
     for order in lo..=hi {
         let ss = prep.sub.estimate(order, opts.n4sid.feedthrough)?;
-        let mut phys: Vec<Pole> = modal::poles(&ss, opts.modal.zeta_max)?
+        let mut phys: Vec<Pole> = modal::poles(&ss, &opts.modal)?
             .into_iter()
             .filter(|p| p.status == PoleStatus::Physical)
             .collect();
@@ -116,10 +120,12 @@ pub fn stabilisation(
                             continue;
                         }
                         sf = true;
-                        let dz = (p.damping_ratio - q.damping_ratio).abs() / p.damping_ratio;
+                        let dz = (p.damping_ratio - q.damping_ratio).abs();
                         let m = modal::mac_complex(&p.output_shape, &q.pole.output_shape);
                         best_mac = Some(best_mac.map_or(m, |b| b.max(m)));
-                        if dz <= stab.damping_tol {
+                        if dz
+                            <= (stab.damping_tol * p.damping_ratio.abs()).max(stab.damping_abs_tol)
+                        {
                             sd = true;
                             if m >= stab.mac_min {
                                 st = true;
@@ -180,11 +186,15 @@ pub fn stabilisation(
         singular_values: prep.sub.singular_values().to_vec(),
         orders: out,
         modes,
-        warnings: prep
-            .pod
-            .as_ref()
-            .map(|p| p.warnings.clone())
-            .unwrap_or_default(),
+        warnings: {
+            let mut w = prep
+                .pod
+                .as_ref()
+                .map(|p| p.warnings.clone())
+                .unwrap_or_default();
+            w.extend(prep.sub.warnings().iter().cloned());
+            w
+        },
     })
 }
 
@@ -250,5 +260,61 @@ mod tests {
         }
         // Orders below 10 cannot hold all five pairs: order 4 has at most 2 physical poles.
         assert!(st.orders[0].poles.len() <= 2);
+    }
+
+    /// Undamped shear frame under three collinear step loads (the X-HALE verification shape, noise-free),
+    /// zeta_min = −0.01, orders 10..=30: the five modes are stable (the absolute damping tolerance handles
+    /// ζ ≈ 0) and exact to 1e-6 in frequency and damping.
+    #[test]
+    fn undamped_step_stabilisation() {
+        // ref: shared/reference/sysid.md §3 (system); paper §4.2 (excitation)
+        let sf = ShearFrame {
+            zeta: 0.0,
+            ..Default::default()
+        };
+        let truth = sf.modes().unwrap();
+        let data = sf
+            .step_response(3000, 0.01, 1.5, &[(0, 5.0), (2, 1.0), (4, 1.0)])
+            .unwrap();
+        let opts = IdentifyOptions {
+            pod: Some(PodOptions {
+                reference: PodReference::First,
+                rank: PodRank::Modes(5),
+                warn_energy: 1e-3,
+            }),
+            n4sid: N4sidOptions::default(),
+            modal: ModalOptions {
+                zeta_min: -0.01,
+                ..Default::default()
+            },
+        };
+        let st = stabilisation(
+            &data,
+            10..=30,
+            &opts,
+            &StabilisationOptions::default(),
+            Some(&truth),
+        )
+        .unwrap();
+        assert_eq!(
+            st.modes.len(),
+            5,
+            "{:?}",
+            st.modes.iter().map(|m| m.frequency_hz).collect::<Vec<_>>()
+        );
+        for (q, m) in st.modes.iter().enumerate() {
+            let df = (m.frequency_hz - truth.frequencies_hz[q]) / truth.frequencies_hz[q];
+            println!(
+                "undamped stable mode {}: df {df:.2e}, zeta {:.2e}, orders {:?}",
+                q + 1,
+                m.damping_ratio,
+                m.stable_orders
+            );
+            assert!(
+                df.abs() < 1e-6 && m.damping_ratio.abs() < 1e-6,
+                "mode {q}: df {df}, zeta {}",
+                m.damping_ratio
+            );
+        }
     }
 }

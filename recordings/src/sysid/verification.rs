@@ -35,6 +35,35 @@ pub fn vodm_demo_system() -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>) {
     )
 }
 
+/// Response from rest of a discrete system (A, B, C, D) to the inputs `us[k]`.
+pub fn simulate_inputs(
+    a: &Mat<f64>,
+    b: &Mat<f64>,
+    c: &Mat<f64>,
+    d: &Mat<f64>,
+    us: &[Vec<f64>],
+) -> Vec<Vec<f64>> {
+    let (n, m, l) = (a.nrows(), b.ncols(), c.nrows());
+    let mut x = vec![0.0; n];
+    let mut ys = Vec::with_capacity(us.len());
+    for u in us {
+        let y: Vec<f64> = (0..l)
+            .map(|r| {
+                (0..n).map(|s| c[(r, s)] * x[s]).sum::<f64>()
+                    + (0..m).map(|j| d[(r, j)] * u[j]).sum::<f64>()
+            })
+            .collect();
+        x = (0..n)
+            .map(|r| {
+                (0..n).map(|s| a[(r, s)] * x[s]).sum::<f64>()
+                    + (0..m).map(|j| b[(r, j)] * u[j]).sum::<f64>()
+            })
+            .collect();
+        ys.push(y);
+    }
+    ys
+}
+
 /// Noise-free response of a discrete system (A, B, C, D) from rest to unit white-noise inputs (seeded).
 pub fn simulate_white_noise(
     a: &Mat<f64>,
@@ -44,29 +73,11 @@ pub fn simulate_white_noise(
     samples: usize,
     seed: u64,
 ) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    let (n, m, l) = (a.nrows(), b.ncols(), c.nrows());
     let mut g = WhiteNoise::new(seed);
-    let mut x = vec![0.0; n];
-    let mut us = Vec::with_capacity(samples);
-    let mut ys = Vec::with_capacity(samples);
-    for _ in 0..samples {
-        let u: Vec<f64> = (0..m).map(|_| g.normal()).collect();
-        let y: Vec<f64> = (0..l)
-            .map(|r| {
-                (0..n).map(|s| c[(r, s)] * x[s]).sum::<f64>()
-                    + (0..m).map(|j| d[(r, j)] * u[j]).sum::<f64>()
-            })
-            .collect();
-        let xn: Vec<f64> = (0..n)
-            .map(|r| {
-                (0..n).map(|s| a[(r, s)] * x[s]).sum::<f64>()
-                    + (0..m).map(|j| b[(r, j)] * u[j]).sum::<f64>()
-            })
-            .collect();
-        x = xn;
-        us.push(u);
-        ys.push(y);
-    }
+    let us: Vec<Vec<f64>> = (0..samples)
+        .map(|_| (0..b.ncols()).map(|_| g.normal()).collect())
+        .collect();
+    let ys = simulate_inputs(a, b, c, d, &us);
     (us, ys)
 }
 
@@ -92,6 +103,9 @@ impl Default for ShearFrame {
         }
     }
 }
+
+/// A discrete model without feedthrough: (A_d, B_d, C_d).
+pub type DiscreteModel = (Mat<f64>, Mat<f64>, Mat<f64>);
 
 /// Number of degrees of freedom of the shear frame.
 pub const SHEAR_FRAME_DOFS: usize = 5;
@@ -130,17 +144,8 @@ impl ShearFrame {
         })
     }
 
-    /// Simulate `samples` steps of dt from rest under independent unit white-noise forces on every DOF (seed
-    /// `input_seed`), ZOH-discretised; outputs are the displacements plus Gaussian noise of `noise_fraction`
-    /// × each channel's standard deviation (seed `noise_seed`).
-    pub fn simulate(
-        &self,
-        samples: usize,
-        dt: f64,
-        input_seed: u64,
-        noise_fraction: f64,
-        noise_seed: u64,
-    ) -> Result<IdData, SysidError> {
+    /// ZOH model (A_d, B_d, C_d) with dt, state [q; q̇], a force input on every DOF and displacement outputs.
+    pub fn discrete(&self, dt: f64) -> Result<DiscreteModel, SysidError> {
         let n = SHEAR_FRAME_DOFS;
         let modes = self.modes()?;
         // C = m·V·diag(2ζω)·Vᵀ for M = m·I and orthonormal V.
@@ -170,6 +175,67 @@ impl ShearFrame {
         });
         let (ad, bd) = zoh(ac.as_ref(), bc.as_ref(), dt);
         let cd = Mat::from_fn(n, 2 * n, |i, j| (i == j) as u8 as f64);
+        Ok((ad, bd, cd))
+    }
+
+    /// Response from rest to steps of the given amplitudes (N) on the given DOFs (0-based), all switched on at
+    /// `t_step`: the shape of the paper's X-HALE verification run (§4.2), with linearly dependent inputs.
+    pub fn step_response(
+        &self,
+        samples: usize,
+        dt: f64,
+        t_step: f64,
+        loads: &[(usize, f64)],
+    ) -> Result<IdData, SysidError> {
+        let n = SHEAR_FRAME_DOFS;
+        let (ad, bd, cd) = self.discrete(dt)?;
+        let dd = Mat::<f64>::zeros(n, n);
+        let on = |k: usize| k as f64 * dt >= t_step - 1e-9 * dt;
+        let us: Vec<Vec<f64>> = (0..samples)
+            .map(|k| {
+                loads
+                    .iter()
+                    .map(|&(_, f)| if on(k) { f } else { 0.0 })
+                    .collect()
+            })
+            .collect();
+        let full: Vec<Vec<f64>> = us
+            .iter()
+            .map(|u| {
+                let mut v = vec![0.0; n];
+                for (&(dof, _), f) in loads.iter().zip(u) {
+                    v[dof] = *f;
+                }
+                v
+            })
+            .collect();
+        let ys = simulate_inputs(&ad, &bd, &cd, &dd, &full);
+        IdData::new(
+            0.0,
+            dt,
+            loads
+                .iter()
+                .map(|(dof, _)| format!("F{}", dof + 1))
+                .collect(),
+            us,
+            (1..=n).map(|i| format!("q{i}")).collect(),
+            ys,
+        )
+    }
+
+    /// Simulate `samples` steps of dt from rest under independent unit white-noise forces on every DOF (seed
+    /// `input_seed`), ZOH-discretised; outputs are the displacements plus Gaussian noise of `noise_fraction`
+    /// × each channel's standard deviation (seed `noise_seed`).
+    pub fn simulate(
+        &self,
+        samples: usize,
+        dt: f64,
+        input_seed: u64,
+        noise_fraction: f64,
+        noise_seed: u64,
+    ) -> Result<IdData, SysidError> {
+        let n = SHEAR_FRAME_DOFS;
+        let (ad, bd, cd) = self.discrete(dt)?;
         let dd = Mat::<f64>::zeros(n, n);
         let (us, mut ys) = simulate_white_noise(&ad, &bd, &cd, &dd, samples, input_seed);
         if noise_fraction > 0.0 {

@@ -117,3 +117,30 @@ pub fn norm(v: &[f64]) -> f64 {
 pub fn col(v: &[f64]) -> DVector<f64> {
     DVector::from_column_slice(v)
 }
+
+/// Cholesky factorisation L·Lᵀ (faer) of a symmetric positive definite matrix: the
+/// generalised mass and the dynamic tangent M_FF/(β_N·h²) + (1 + γ_N·β/(β_N·h))·K_FF.
+pub struct Cholesky {
+    llt: faer::linalg::solvers::Llt<f64>,
+    n: usize,
+}
+
+impl Cholesky {
+    /// Factor H (its lower triangle is read); refuses a matrix that is not positive definite.
+    pub fn new(h: &DMatrix<f64>, what: &str) -> Result<Self, StrainError> {
+        if h.iter().any(|v| !v.is_finite()) {
+            return Err(StrainError::Singular(format!("{what}: the matrix has non-finite entries")));
+        }
+        let llt = to_faer(h)
+            .llt(Side::Lower)
+            .map_err(|e| StrainError::Singular(format!("{what}: not positive definite ({e:?})")))?;
+        Ok(Cholesky { llt, n: h.nrows() })
+    }
+
+    /// Solve H·x = b.
+    pub fn solve(&self, b: &[f64]) -> Vec<f64> {
+        let rhs = Mat::from_fn(self.n, 1, |i, _| b[i]);
+        let x = self.llt.solve(&rhs);
+        (0..self.n).map(|i| x[(i, 0)]).collect()
+    }
+}

@@ -14,7 +14,7 @@
 //! Because K⁴ = −λ²·K² (λ² = κ_x² + κ_y² + κ_z²), e^{K s} = I + s·K + b(s)·K² + a(s)·K³ with
 //! b = (1 − cos λs)/λ² and a = s/λ² − sin(λs)/λ³ (Su & Cesnik 2011).
 
-use nalgebra::Matrix4;
+use nalgebra::{Matrix4, Matrix4x3};
 
 /// Below this value of (λs)² the power series of a, b and their λ²-derivatives are used
 /// (they converge fast there, and the closed forms lose digits to cancellation).
@@ -140,6 +140,59 @@ pub fn element_exp_derivatives(e: &[f64; 4], s: f64) -> (Matrix4<f64>, [Matrix4<
     (exp, d)
 }
 
+/// ∂K/∂ε_i·X for a 4×3 X, without forming ∂K/∂ε_i (it has one or two unit entries).
+fn apply_dk(i: usize, x: &Matrix4x3<f64>) -> Matrix4x3<f64> {
+    let mut y = Matrix4x3::zeros();
+    let (to, from, neg_to, neg_from) = match i {
+        0 => {
+            y.row_mut(0).copy_from(&x.row(1));
+            return y;
+        }
+        1 => (2, 3, 3, 2),
+        2 => (3, 1, 1, 3),
+        _ => (1, 2, 2, 1),
+    };
+    y.row_mut(to).copy_from(&x.row(from));
+    y.row_mut(neg_to).copy_from(&(-x.row(neg_from)));
+    y
+}
+
+/// h(s) = e^{K s}·h₀ and ∂h(s)/∂ε_i = (∂e^{K s}/∂ε_i)·h₀ for a 4×3 h₀, evaluated as products
+/// with h₀ (the same expansion as [`element_exp_derivatives`], about 7× fewer operations).
+pub fn propagate_with_derivatives(
+    e: &[f64; 4],
+    s: f64,
+    h0: &Matrix4x3<f64>,
+) -> (Matrix4x3<f64>, [Matrix4x3<f64>; 4]) {
+    let k = strain_matrix(e);
+    let u = e[1] * e[1] + e[2] * e[2] + e[3] * e[3];
+    let c = coefficients(u, s);
+    let kh = k * h0;
+    let k2h = k * kh;
+    let k3h = k * k2h;
+    let h = h0 + kh * s + k2h * c.b + k3h * c.a;
+    let mut d = [Matrix4x3::zeros(); 4];
+    for (i, di) in d.iter_mut().enumerate() {
+        let (bi, ai) = if i == 0 {
+            (0.0, 0.0)
+        } else {
+            (2.0 * e[i] * c.db_du, 2.0 * e[i] * c.da_du)
+        };
+        let ki_h = apply_dk(i, h0);
+        let ki_kh = apply_dk(i, &kh);
+        let ki_k2h = apply_dk(i, &k2h);
+        let k_ki_h = k * ki_h;
+        let k_ki_kh = k * ki_kh;
+        let k2_ki_h = k * k_ki_h;
+        *di = ki_h * s
+            + k2h * bi
+            + (ki_kh + k_ki_h) * c.b
+            + k3h * ai
+            + (ki_k2h + k_ki_kh + k2_ki_h) * c.a;
+    }
+    (h, d)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -173,6 +226,19 @@ mod tests {
             let a = element_exp(&e, s);
             let b = taylor_exp(&e, s);
             assert!((a - b).norm() < 1e-12 * b.norm(), "{e:?} {s}: {}", (a - b).norm());
+        }
+    }
+
+    #[test]
+    fn propagation_matches_the_matrix_derivatives() {
+        // Identity: (∂e^{Ks}/∂ε_i)·h₀ two ways; tolerance 1e-13 relative.
+        let e = [1e-3, 0.3, -0.7, 0.2];
+        let h0 = Matrix4x3::from_fn(|i, j| ((3 * i + j) as f64 * 0.7).sin());
+        let (exp, d) = element_exp_derivatives(&e, 1.3);
+        let (h, dh) = propagate_with_derivatives(&e, 1.3, &h0);
+        assert!((exp * h0 - h).norm() < 1e-13 * h.norm());
+        for i in 0..4 {
+            assert!((d[i] * h0 - dh[i]).norm() < 1e-13 * (1.0 + dh[i].norm()), "i={i}");
         }
     }
 

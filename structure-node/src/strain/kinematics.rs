@@ -12,7 +12,7 @@
 
 use nalgebra::{Matrix3, Matrix4x3, SMatrix, Vector3, Vector6};
 
-use super::exponential::{element_exp, element_exp_derivatives};
+use super::exponential::{element_exp, propagate_with_derivatives};
 use super::model::StrainBeam;
 
 /// Six-by-four matrix: the spatial twists of a pose per unit change of one element's four strains.
@@ -131,18 +131,18 @@ impl Kinematics {
             };
             let h0 = start.h();
             let strain = strain_of(eps, e);
-            let (exp, d) = element_exp_derivatives(&strain, el.length);
-            let tip = Pose::from_h(&(exp * h0));
+            let (h, d) = propagate_with_derivatives(&strain, el.length, &h0);
+            let tip = Pose::from_h(&h);
             let mut s = Twists::zeros();
             for i in 0..4 {
-                s.set_column(i, &tip.twist_of(&(d[i] * h0)));
+                s.set_column(i, &tip.twist_of(&d[i]));
             }
             for (xi, _) in GAUSS {
-                let (exp, d) = element_exp_derivatives(&strain, xi * el.length);
-                let pose = Pose::from_h(&(exp * h0));
+                let (h, d) = propagate_with_derivatives(&strain, xi * el.length, &h0);
+                let pose = Pose::from_h(&h);
                 let mut g = Twists::zeros();
                 for i in 0..4 {
-                    g.set_column(i, &pose.twist_of(&(d[i] * h0)));
+                    g.set_column(i, &pose.twist_of(&d[i]));
                 }
                 points.push(pose);
                 point_twists.push(g);

@@ -8,6 +8,7 @@
 
 pub mod component;
 pub mod dense;
+pub mod driver;
 pub mod dynamics;
 pub mod exponential;
 pub mod inertia;
@@ -21,7 +22,7 @@ pub use dynamics::{DynamicState, StepReport};
 pub use loads::{DistributedLoad, LoadFrame, LoadKind, Loads, NodalLoad};
 pub use modal::Mode;
 pub use model::{NodeMass, SectionMass, StrainBeam, StrainElement};
-pub use system::{NodeMotion, StaticSolution, StrainSettings, StrainSystem};
+pub use system::{DriverLoad, NodeMotion, StaticSolution, StrainSettings, StrainSystem};
 
 /// Why the strain-based model refused or failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

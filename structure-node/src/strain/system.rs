@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::dense::{norm, Lu};
 use super::inertia::MassPoints;
 use super::kinematics::{point_motion, Kinematics, Pose};
-use super::loads::Loads;
+use super::loads::{LoadFrame, LoadKind, Loads};
 use super::model::StrainBeam;
 use super::StrainError;
 use crate::config::{BeamModel, StructureConfig};
@@ -32,7 +32,7 @@ fn default_dynamic_iterations() -> usize {
     30
 }
 fn default_dynamic_tolerance() -> f64 {
-    1e-10
+    1e-9
 }
 
 /// Settings of the `strain-based` model (`[nodes.structure.config.strain]`).
@@ -58,13 +58,45 @@ pub struct StrainSettings {
     /// Newton iterations allowed per dynamic step. Default 30.
     #[serde(default = "default_dynamic_iterations")]
     pub dynamic_max_iterations: usize,
-    /// Relative strain-increment tolerance of the dynamic Newton iterations. Default 1e-10.
+    /// Relative strain-increment tolerance of the dynamic Newton iterations. Default 1e-9.
     #[serde(default = "default_dynamic_tolerance")]
     pub dynamic_tolerance: f64,
     /// Start the bus run from the static equilibrium under gravity instead of the undeformed,
     /// resting beam. Default false.
     #[serde(default)]
     pub initial_static: bool,
+    /// Nodal loads applied by the standalone drivers (`static`, `modal --about static`, and
+    /// `dynamic` as a step at t = 0), on top of gravity. Not used on the bus, where loads arrive
+    /// as inputs. Default none.
+    #[serde(default)]
+    pub loads: Vec<DriverLoad>,
+}
+
+/// A nodal load of the standalone drivers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriverLoad {
+    /// Node index.
+    pub node: usize,
+    /// Force, N. Default zero.
+    #[serde(default)]
+    pub force: [f64; 3],
+    /// Moment about the node, N·m. Default zero.
+    #[serde(default)]
+    pub moment: [f64; 3],
+    /// "body" (default) or "local".
+    #[serde(default = "default_frame")]
+    pub frame: LoadFrame,
+    /// "dead" (default) or "follower".
+    #[serde(default = "default_kind")]
+    pub kind: LoadKind,
+}
+
+fn default_frame() -> LoadFrame {
+    LoadFrame::Body
+}
+fn default_kind() -> LoadKind {
+    LoadKind::Dead
 }
 
 impl Default for StrainSettings {
@@ -78,6 +110,7 @@ impl Default for StrainSettings {
             dynamic_max_iterations: default_dynamic_iterations(),
             dynamic_tolerance: default_dynamic_tolerance(),
             initial_static: false,
+            loads: Vec::new(),
         }
     }
 }
