@@ -125,8 +125,7 @@ pub struct UvlmSettings {
     /// Use the velocity induced by the propeller particles and blade segments received on the bus.
     #[serde(default = "default_true")]
     pub external_induction: bool,
-    /// Length of the straight trailing wake of the `steady` driver's solve, in chords of the
-    /// first surface.
+    /// Length of the straight trailing wake of the `steady` driver's solve, in largest chords.
     #[serde(default = "default_steady_wake_chords")]
     pub steady_wake_chords: f64,
     /// How the run starts: `steady` (converged steady solution with a frozen wake of

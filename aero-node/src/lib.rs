@@ -10,6 +10,7 @@
 pub mod beam;
 pub mod component;
 pub mod config;
+pub mod driver;
 pub mod error;
 pub mod nodal;
 pub mod polar;

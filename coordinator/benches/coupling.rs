@@ -68,6 +68,7 @@ fn over_zenoh(case: &LoadedCase, out: &Path) -> (f64, f64) {
         run_id: Some(format!("bench-{}", std::process::id())),
         progress: false,
         node_program: Some(target_dir().join("slipstream")),
+        resume: None,
     };
     let s = master::run(case, &opts).expect("coupled run over zenoh");
     let mut t = s.step_times.clone();

@@ -4,6 +4,9 @@
 
 pub mod case;
 pub mod export;
+pub mod identify;
 pub mod info;
 pub mod launch;
 pub mod master;
+pub mod plots;
+pub mod replay;

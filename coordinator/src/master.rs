@@ -27,6 +27,15 @@ pub struct RunOptions {
     /// Program that plays the roles whose case entry names no `command`
     /// (default: this executable, as `slipstream node <role>`).
     pub node_program: Option<PathBuf>,
+    /// Continue a recorded run from one of its checkpoints instead of starting at t0.
+    pub resume: Option<Resume>,
+}
+
+/// Where a resumed run starts: a checkpoint of a recording.
+pub struct Resume {
+    pub recording: PathBuf,
+    /// Use the latest checkpoint at or before this step (default: the latest).
+    pub from_step: Option<u64>,
 }
 
 /// What a finished run reports.
@@ -67,6 +76,8 @@ pub struct Run<'a> {
     node_program: Option<PathBuf>,
     /// The files each role's config references, read once before any node starts.
     files: BTreeMap<&'static str, Vec<(String, Vec<u8>)>>,
+    /// First step to take (0, or the checkpoint of a resumed run).
+    first_step: u64,
 }
 
 fn new_run_id(name: &str) -> String {
@@ -90,6 +101,155 @@ fn new_run_id(name: &str) -> String {
 
 /// Run `case` to the end, recording to `opts.out`.
 pub fn run(case: &LoadedCase, opts: &RunOptions) -> Result<RunSummary> {
+    // Read every referenced file first: a missing one is reported before any node starts.
+    let mut files = BTreeMap::new();
+    for role in ROLES
+        .into_iter()
+        .filter(|r| case.case.nodes.contains_key(*r))
+    {
+        files.insert(role, case.referenced_files(role)?);
+    }
+    run_with(case, files, None, opts)
+}
+
+/// Resume the run recorded in `resume.recording` from a checkpoint: the case and its files
+/// come from the recording, every node is configured afresh and restored from its saved
+/// state, and the coupling data are the recorded outputs of the step before the checkpoint.
+pub fn resume(opts: &RunOptions) -> Result<(LoadedCase, RunSummary)> {
+    let r = opts
+        .resume
+        .as_ref()
+        .ok_or_else(|| anyhow!("resume without a recording"))?;
+    let rec = recordings::Recording::open(&r.recording)?;
+    crate::replay::check_protocol(&rec)?;
+    let meta = rec
+        .metadata_named(recordings::RUN_METADATA)
+        .ok_or_else(|| anyhow!("{} has no run metadata", r.recording.display()))?;
+    let case_path = PathBuf::from(
+        meta.get("case_path")
+            .cloned()
+            .unwrap_or_else(|| "case.toml".into()),
+    );
+    let case = LoadedCase::parse(&case_path, meta.get("case").cloned().unwrap_or_default())
+        .with_context(|| format!("the case recorded in {}", r.recording.display()))?;
+    let mut files = BTreeMap::new();
+    for role in ROLES
+        .into_iter()
+        .filter(|role| case.case.nodes.contains_key(*role))
+    {
+        let prefix = format!("{role}/");
+        let list = rec
+            .attachments
+            .iter()
+            .filter_map(|(name, _, data)| {
+                name.strip_prefix(&prefix)
+                    .map(|p| (p.to_string(), data.clone()))
+            })
+            .collect();
+        files.insert(role, list);
+    }
+    let point = resume_point(&rec, &case, r.from_step)?;
+    eprintln!(
+        "slipstream: resuming {} from its checkpoint at step {} (t = {} s)",
+        r.recording.display(),
+        point.step,
+        case.time(point.step)
+    );
+    let summary = run_with(&case, files, Some(point), opts)?;
+    Ok((case, summary))
+}
+
+/// A checkpoint and the coupling data that go with it.
+struct ResumePoint {
+    step: u64,
+    snapshots: BTreeMap<String, v1::StateSnapshot>,
+    coupling: Coupling,
+}
+
+fn resume_point(
+    rec: &recordings::Recording,
+    case: &LoadedCase,
+    from: Option<u64>,
+) -> Result<ResumePoint> {
+    let roles: Vec<&str> = ROLES
+        .into_iter()
+        .filter(|r| case.case.nodes.contains_key(*r))
+        .collect();
+    let mut per_role: BTreeMap<String, BTreeMap<u64, v1::StateSnapshot>> = BTreeMap::new();
+    for role in &roles {
+        let acks = rec.decode_all::<v1::Ack>(&keys::topic(role, Verb::Save, Direction::Reply))?;
+        let snaps: BTreeMap<u64, v1::StateSnapshot> = acks
+            .into_iter()
+            .filter_map(|(_, a)| a.snapshot)
+            .map(|s| (s.step, s))
+            .collect();
+        if snaps.is_empty() {
+            bail!(
+                "{} has no checkpoint of the {role} node (set [run] checkpoint_every, and use a model that can save its state)",
+                rec.path.display()
+            );
+        }
+        per_role.insert(role.to_string(), snaps);
+    }
+    // The latest step every role has a checkpoint of (and not after `from`).
+    let first = &per_role[roles[0]];
+    let step = first
+        .keys()
+        .rev()
+        .copied()
+        .filter(|k| from.is_none_or(|f| *k <= f))
+        .find(|k| per_role.values().all(|m| m.contains_key(k)))
+        .ok_or_else(|| match from {
+            Some(f) => anyhow!(
+                "{} has no checkpoint of every node at or before step {f}",
+                rec.path.display()
+            ),
+            None => anyhow!(
+                "{} has no checkpoint common to every node",
+                rec.path.display()
+            ),
+        })?;
+    let mut coupling = Coupling::default();
+    if step > 0 {
+        for role in &roles {
+            let replies =
+                rec.decode_all::<v1::StepReply>(&keys::topic(role, Verb::Step, Direction::Reply))?;
+            let out = replies
+                .into_iter()
+                .map(|(_, r)| r)
+                .rfind(|r| r.step == step - 1)
+                .and_then(|r| r.outputs)
+                .ok_or_else(|| {
+                    anyhow!(
+                        "{} lacks the {role} reply of step {}",
+                        rec.path.display(),
+                        step - 1
+                    )
+                })?;
+            match *role {
+                "structure" => coupling.beam = out.beam_state,
+                "aero" => coupling.aero = out,
+                _ => coupling.propeller = out,
+            }
+        }
+    }
+    let snapshots = per_role
+        .into_iter()
+        .map(|(role, mut m)| (role, m.remove(&step).expect("checked above")))
+        .collect();
+    Ok(ResumePoint {
+        step,
+        snapshots,
+        coupling,
+    })
+}
+
+fn run_with(
+    case: &LoadedCase,
+    files: BTreeMap<&'static str, Vec<(String, Vec<u8>)>>,
+    resume: Option<ResumePoint>,
+    opts: &RunOptions,
+) -> Result<RunSummary> {
     let started = Instant::now();
     let run_id = opts
         .run_id
@@ -122,14 +282,6 @@ pub fn run(case: &LoadedCase, opts: &RunOptions) -> Result<RunSummary> {
         .wait()
         .map_err(|e| anyhow!("declaring the coordinator token: {e}"))?;
     let (liveliness, _guard) = Liveliness::watch(&session, &run_id)?;
-    // Read every referenced file first: a missing one is reported before any node starts.
-    let mut files = BTreeMap::new();
-    for role in ROLES
-        .into_iter()
-        .filter(|r| case.case.nodes.contains_key(*r))
-    {
-        files.insert(role, case.referenced_files(role)?);
-    }
     let recorder = Recorder::create(&opts.out)?;
     eprintln!(
         "slipstream: run {run_id}, listening on {listen}, recording {}",
@@ -147,9 +299,14 @@ pub fn run(case: &LoadedCase, opts: &RunOptions) -> Result<RunSummary> {
         step_times: Vec::new(),
         node_program: opts.node_program.clone(),
         files,
+        first_step: 0,
     };
     let result = run
         .start(&liveliness, &connect, &listen, opts.no_spawn)
+        .and_then(|()| match resume {
+            Some(point) => run.restore(point),
+            None => Ok(()),
+        })
         .and_then(|()| {
             let startup = started.elapsed();
             let t = Instant::now();
@@ -159,11 +316,12 @@ pub fn run(case: &LoadedCase, opts: &RunOptions) -> Result<RunSummary> {
     match result {
         Ok((startup, stepping)) => {
             run.terminate("run complete");
+            run.summary(startup, stepping, None)?;
             let out = run.recorder.finish()?;
             let _ = session.close().wait();
             Ok(RunSummary {
                 run_id,
-                steps: case.steps(),
+                steps: run.step_times.len() as u64,
                 startup,
                 stepping,
                 step_times: std::mem::take(&mut run.step_times),
@@ -172,6 +330,7 @@ pub fn run(case: &LoadedCase, opts: &RunOptions) -> Result<RunSummary> {
         }
         Err(e) => {
             run.abort();
+            let _ = run.summary(started.elapsed(), Duration::ZERO, Some(&format!("{e:#}")));
             let out = run.recorder.path().to_path_buf();
             // Finishing the recording keeps everything recorded so far readable.
             if let Err(fe) = run.recorder.finish() {
@@ -192,6 +351,29 @@ impl Run<'_> {
             .into_iter()
             .filter(|r| self.case.case.nodes.contains_key(*r))
             .collect()
+    }
+
+    /// The closing metadata record: wall times and the outcome.
+    fn summary(
+        &mut self,
+        startup: Duration,
+        stepping: Duration,
+        error: Option<&str>,
+    ) -> Result<()> {
+        let mut m = BTreeMap::new();
+        m.insert("steps_taken".into(), self.step_times.len().to_string());
+        m.insert(
+            "startup_wall_s".into(),
+            format!("{}", startup.as_secs_f64()),
+        );
+        m.insert(
+            "stepping_wall_s".into(),
+            format!("{}", stepping.as_secs_f64()),
+        );
+        m.insert("outcome".into(), error.unwrap_or("complete").to_string());
+        self.recorder
+            .metadata(recordings::RUN_SUMMARY_METADATA, m)
+            .map_err(Into::into)
     }
 
     /// Spawn or wait for every node, describe, check, configure.
@@ -462,6 +644,34 @@ impl Run<'_> {
         Ok(())
     }
 
+    /// Restore every node from a checkpoint and take up the coupling data of that step.
+    fn restore(&mut self, point: ResumePoint) -> Result<()> {
+        let t = self.case.time(point.step);
+        let timeout = Duration::from_secs_f64(self.case.case.run.configure_timeout_s);
+        for role in self.roles() {
+            let snapshot = point.snapshots.get(role).cloned();
+            let req = v1::RestoreStateRequest {
+                run_id: self.run_id.clone(),
+                snapshot,
+            };
+            self.record(role, Verb::Restore, Direction::Request, t, &req)?;
+            let ack: v1::Ack = self.node(role)?.remote.call(Verb::Restore, &req, timeout)?;
+            self.record(role, Verb::Restore, Direction::Reply, t, &ack)?;
+            if status(ack.status) != v1::Status::Ok {
+                bail!(
+                    "the {role} node could not restore its state of step {}: {}",
+                    point.step,
+                    ack.message
+                );
+            }
+        }
+        if point.step > 0 {
+            self.coupling = point.coupling;
+        }
+        self.first_step = point.step;
+        Ok(())
+    }
+
     /// Take every step from t0 to t_end.
     fn step_all(&mut self, progress: bool) -> Result<()> {
         let steps = self.case.steps();
@@ -479,7 +689,8 @@ impl Run<'_> {
         );
         bar.set_message(self.case.case.run.name.clone());
         let every = self.case.case.run.checkpoint_every;
-        for k in 0..steps {
+        bar.set_position(self.first_step);
+        for k in self.first_step..steps {
             let t = Instant::now();
             match self.case.case.run.scheme {
                 Scheme::GaussSeidel => self.step_gauss_seidel(k)?,

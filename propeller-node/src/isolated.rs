@@ -77,8 +77,11 @@ pub struct PointOut {
     pub ct_ref: Option<f64>,
     pub cp_ref: Option<f64>,
     pub particles: usize,
-    /// Disc-averaged axial induced velocity, m/s, and the momentum-theory thrust 2ρA·w(V + w).
+    /// Disc-averaged axial induced velocity, m/s.
     pub induced_velocity: f64,
+    /// 2ρA·w(V + w) with the disc-averaged w (diagnostic: sensitive to the near wake).
+    pub disc_momentum_thrust: f64,
+    /// Momentum flux ρ∫(V + w)w dA through a plane 3R downstream.
     pub momentum_thrust: f64,
     pub min_sigma_over_h: f64,
     pub sections: Vec<SectionOut>,
@@ -258,7 +261,32 @@ pub fn run_point(model_cfg: &LlVvpConfig, files: &CaseFiles, s: &IsolatedSetting
     let wsum: f64 = wts.iter().sum();
     let w = u.iter().zip(&wts).map(|(u, wt)| -u.dot(&axis) * wt).sum::<f64>() / wsum;
     let area = std::f64::consts::PI * (r1 * r1 - r0 * r0);
-    let momentum_thrust = 2.0 * s.air_density * area * w * (speed + w);
+    let disc_momentum_thrust = 2.0 * s.air_density * area * w * (speed + w);
+    // Momentum flux through a plane 3R downstream (0 ≤ r ≤ 1.3R): T = ρ∫(V + w)·w dA, w the
+    // axial induced velocity (actuator-disc momentum theory with the far-wake velocity; pressure
+    // taken as recovered, swirl neglected).
+    let (nr2, na2) = (26, 24);
+    let x_plane = 3.0 * r1;
+    let mut pts2 = Vec::new();
+    let mut da = Vec::new();
+    for i in 0..nr2 {
+        let r = (i as f64 + 0.5) / nr2 as f64 * 1.3 * r1;
+        for a in 0..na2 {
+            let th = a as f64 / na2 as f64 * 2.0 * std::f64::consts::PI;
+            let x = -x_plane * axis + r * (th.cos() * y0 + th.sin() * z0);
+            pts2.push([x.x, x.y, x.z]);
+            da.push(r * (1.3 * r1 / nr2 as f64) * (2.0 * std::f64::consts::PI / na2 as f64));
+        }
+    }
+    let u2 = model.induced_velocity(t_end, &nodes, &pts2)?;
+    let momentum_thrust: f64 = u2
+        .iter()
+        .zip(&da)
+        .map(|(u, a)| {
+            let w = -u.dot(&axis);
+            s.air_density * (speed + w) * w * a
+        })
+        .sum();
     let (ct_ref, cp_ref) = match &s.reference_file {
         Some(f) => (
             Some(Table1::from_csv(files, f, &["j"], &["ct"])?.at(j)),
@@ -278,6 +306,7 @@ pub fn run_point(model_cfg: &LlVvpConfig, files: &CaseFiles, s: &IsolatedSetting
         cp_ref,
         particles: model.state.particles.len(),
         induced_velocity: w,
+        disc_momentum_thrust,
         momentum_thrust,
         min_sigma_over_h: min_overlap,
         sections,

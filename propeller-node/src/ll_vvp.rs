@@ -400,6 +400,120 @@ impl LlVvp {
         Ok((self.assemble(t, &hms, &aero), diag))
     }
 
+    /// Particles along the blades' bound vortices (α = s·Γ·Δl, pieces ≤ σ/overlap) for circulations `gamma`.
+    fn bound_particles(&self, poses: &[BladePose], gamma: &[Vec<Vec<f64>>], sign: f64) -> Particles {
+        let sigma = self.cfg.core_radius;
+        let hmax = sigma / self.cfg.overlap;
+        let mut out = Particles::default();
+        for (ri, (rot, pose)) in self.rotors.iter().zip(poses).enumerate() {
+            for b in 0..rot.blades {
+                for (k, st) in rot.stations.iter().enumerate() {
+                    let g = sign * rot.spin * gamma[ri][b][k];
+                    let len = st.r_b - st.r_a;
+                    let n = ((len / hmax).ceil() as usize).clamp(1, 200);
+                    for q in 0..n {
+                        let r = st.r_a + (q as f64 + 0.5) / n as f64 * len;
+                        let x = pose.hub + r * pose.e_r[b];
+                        let a = g * len / n as f64 * pose.e_r[b];
+                        out.push([x.x, x.y, x.z], [a.x, a.y, a.z], sigma, ri as u32);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The newest wake sheet between each blade's lifting line and its old line (eq. 12): shed
+    /// vorticity (Γ_old − Γ) along the old line, trailing (Γ_{j−1} − Γ_j) from node to old node.
+    fn sheet(
+        &self,
+        lines: &[Vec<Vec<[f64; 3]>>],
+        old: &[Vec<Vec<[f64; 3]>>],
+        gamma_old: &[Vec<Vec<f64>>],
+        gamma: &[Vec<Vec<f64>>],
+        min_overlap: &mut f64,
+    ) -> Particles {
+        let sigma = self.cfg.core_radius;
+        let hmax = sigma / self.cfg.overlap;
+        let mut new = Particles::default();
+        let mut put = |a: [f64; 3], b: [f64; 3], g: f64, owner: u32, new: &mut Particles| {
+            let d = sub(&b, &a);
+            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if len == 0.0 || g == 0.0 {
+                return;
+            }
+            let n = ((len / hmax).ceil() as usize).clamp(1, 200);
+            let hh = len / n as f64;
+            *min_overlap = min_overlap.min(sigma / hh);
+            for q in 0..n {
+                let s = (q as f64 + 0.5) / n as f64;
+                new.push(
+                    [a[0] + s * d[0], a[1] + s * d[1], a[2] + s * d[2]],
+                    [g * d[0] / n as f64, g * d[1] / n as f64, g * d[2] / n as f64],
+                    sigma,
+                    owner,
+                );
+            }
+        };
+        for (ri, rot) in self.rotors.iter().enumerate() {
+            let owner = ri as u32;
+            let ns = rot.stations.len();
+            for b in 0..rot.blades {
+                let g = &gamma[ri][b];
+                for k in 0..ns {
+                    put(old[ri][b][k], old[ri][b][k + 1], rot.spin * (gamma_old[ri][b][k] - g[k]), owner, &mut new);
+                }
+                for j in 0..=ns {
+                    let gl = if j > 0 { g[j - 1] } else { 0.0 };
+                    let gr = if j < ns { g[j] } else { 0.0 };
+                    put(lines[ri][b][j], old[ri][b][j], rot.spin * (gl - gr), owner, &mut new);
+                }
+            }
+        }
+        new
+    }
+
+    /// Section loads of every blade for the air velocities `air` at the targets (control points
+    /// then nodes, per blade): forces about each hub, circulations, sections.
+    #[allow(clippy::type_complexity)]
+    fn blade_loads(
+        &self,
+        poses: &[BladePose],
+        hms: &[HubMotion],
+        air: &[V3],
+    ) -> (Vec<(V3, V3)>, Vec<Vec<Vec<f64>>>, Vec<Vec<SectionLoads>>) {
+        let mut out = Vec::new();
+        let mut gammas = Vec::new();
+        let mut secs = Vec::new();
+        let mut k_t = 0;
+        for (ri, (rot, pose)) in self.rotors.iter().zip(poses).enumerate() {
+            let hm = &hms[ri];
+            let (mut f, mut m) = (V3::zeros(), V3::zeros());
+            let mut sections = Vec::new();
+            let mut gam = Vec::new();
+            for b in 0..rot.blades {
+                let mut gb = Vec::new();
+                for st in &rot.stations {
+                    let p = pose.hub + st.r * pose.e_r[b];
+                    let v_rel = air[k_t] - rot.point_velocity(hm, pose, &p, st.r, b);
+                    k_t += 1;
+                    let sl = section_loads(&v_rel, &pose.x_h, &pose.e_r[b], rot.spin, st, &rot.polar, self.rho, self.cfg.kinematic_viscosity);
+                    let dr = st.r_b - st.r_a;
+                    f += sl.force * dr;
+                    m += (st.r * pose.e_r[b]).cross(&sl.force) * dr + sl.moment * dr;
+                    gb.push(sl.gamma);
+                    sections.push(sl);
+                }
+                k_t += rot.edges.len();
+                gam.push(gb);
+            }
+            out.push((f, m));
+            gammas.push(gam);
+            secs.push(sections);
+        }
+        (out, gammas, secs)
+    }
+
     /// Aerodynamic force and moment about the hub centre, per rotor, at τ; sheds and convects
     /// over h when `advance`.
     #[allow(clippy::too_many_arguments)]
@@ -423,189 +537,152 @@ impl LlVvp {
             .map(|(r, hm)| r.pose(hm, r.azimuth(tau, self.t0), &(hm.velocity * (tau - t_k))))
             .collect();
         let gamma_prev: Vec<Vec<Vec<f64>>> = self.state.rotors.iter().map(|r| r.gamma.clone()).collect();
-        // Sources: existing particles + lattice.
+        // Sources: particles + lattice + the bound vortices with the previous Γ.
+        let bound_prev = self.bound_particles(&poses, &gamma_prev, 1.0);
         let mut src_x = self.state.particles.x.clone();
         let mut src_a = self.state.particles.alpha.clone();
         let mut src_s = self.state.particles.sigma.clone();
-        src_x.extend_from_slice(&lattice.x);
-        src_a.extend_from_slice(&lattice.alpha);
-        src_s.extend_from_slice(&lattice.sigma);
-        let src = Sources {
-            x: &src_x,
-            alpha: &src_a,
-            sigma: &src_s,
-        };
+        for extra in [lattice, &bound_prev] {
+            src_x.extend_from_slice(&extra.x);
+            src_a.extend_from_slice(&extra.alpha);
+            src_s.extend_from_slice(&extra.sigma);
+        }
+        let src = Sources { x: &src_x, alpha: &src_a, sigma: &src_s };
         let tree = (src_x.len() >= self.cfg.tree_threshold).then(|| Tree::build(src, self.cfg.theta));
         // 2. Air velocity at the control points and the lifting-line nodes.
         let mut targets: Vec<[f64; 3]> = Vec::new();
+        let mut lines: Vec<Vec<Vec<[f64; 3]>>> = Vec::new();
         for (rot, pose) in self.rotors.iter().zip(&poses) {
+            let mut rl = Vec::new();
             for b in 0..rot.blades {
                 for st in &rot.stations {
                     let p = pose.hub + st.r * pose.e_r[b];
                     targets.push([p.x, p.y, p.z]);
                 }
+                let mut line = Vec::new();
                 for &r in &rot.edges {
                     let p = pose.hub + r * pose.e_r[b];
                     targets.push([p.x, p.y, p.z]);
+                    line.push([p.x, p.y, p.z]);
+                }
+                rl.push(line);
+            }
+            lines.push(rl);
+        }
+        let base: Vec<V3> = self
+            .field(&targets, &src, tree.as_ref())
+            .iter()
+            .map(|i| self.freestream + V3::from(i.u))
+            .collect();
+        let node_air = |air: &[V3], ri: usize, b: usize, j: usize| {
+            let mut k = 0;
+            for (q, rot) in self.rotors.iter().enumerate() {
+                let per = rot.stations.len() + rot.edges.len();
+                if q == ri {
+                    return air[k + b * per + rot.stations.len() + j];
+                }
+                k += rot.blades * per;
+            }
+            V3::zeros()
+        };
+        // The old lines: where the air has carried the previous lifting lines (or, at the first
+        // sub-step, where the air at the lines was one sub-step ago) with the previous Γ (0 at first).
+        let mut old = Vec::new();
+        let mut gamma_old = Vec::new();
+        for (ri, (rot, pose)) in self.rotors.iter().zip(&poses).enumerate() {
+            let st = &self.state.rotors[ri];
+            if st.old_line.is_empty() {
+                old.push(
+                    (0..rot.blades)
+                        .map(|b| {
+                            rot.edges
+                                .iter()
+                                .enumerate()
+                                .map(|(j, &r)| {
+                                    let p = V3::from(lines[ri][b][j]);
+                                    let v = rot.point_velocity(&hms[ri], pose, &p, r, b);
+                                    let q = p + (node_air(&base, ri, b, j) - v) * h;
+                                    [q.x, q.y, q.z]
+                                })
+                                .collect()
+                        })
+                        .collect::<Vec<Vec<[f64; 3]>>>(),
+                );
+                gamma_old.push(vec![vec![0.0; rot.stations.len()]; rot.blades]);
+            } else {
+                old.push(st.old_line.clone());
+                gamma_old.push(gamma_prev[ri].clone());
+            }
+        }
+        // 3. Lifting line with the newest sheet, iterated on Γ (the sheet depends on Γ).
+        let mut gamma = gamma_prev.clone();
+        let mut air = base.clone();
+        let mut min_overlap = diag.min_overlap;
+        let iterations = if advance { 4 } else { 1 };
+        let mut result = None;
+        for _ in 0..iterations {
+            if advance {
+                let sheet = self.sheet(&lines, &old, &gamma_old, &gamma, &mut min_overlap);
+                let extra = crate::vpm::direct::velocity_direct(&targets, sheet.sources());
+                air = base.iter().zip(&extra).map(|(a, e)| a + V3::from(*e)).collect();
+            }
+            let (loads, g, secs) = self.blade_loads(&poses, hms, &air);
+            gamma = g;
+            result = Some((loads, secs));
+        }
+        let (out, secs) = result.unwrap_or_default();
+        for (ri, (rot, ss)) in self.rotors.iter().zip(&secs).enumerate() {
+            for (sl, st) in ss.iter().zip(rot.stations.iter().cycle()) {
+                if sl.coef.re_clamped && !self.state.warned_re[ri] {
+                    self.state.warned_re[ri] = true;
+                    let (lo, hi) = rot.polar.re_range();
+                    warnings.push(format!(
+                        "propeller `{}`: section at r = {:.4} m runs at Re = {:.3e}, outside the polar's [{lo:.3e}, {hi:.3e}]: clamped (warned once)",
+                        rot.name, st.r, sl.re
+                    ));
+                }
+                if sl.coef.alpha_clamped && !self.state.warned_alpha[ri] {
+                    self.state.warned_alpha[ri] = true;
+                    warnings.push(format!(
+                        "propeller `{}`: section at r = {:.4} m at α = {:.1}°, outside the polar: clamped (warned once)",
+                        rot.name, st.r, sl.alpha.to_degrees()
+                    ));
                 }
             }
         }
-        let bound_old = self.bound_segments(&poses);
-        let ind = self.field(&targets, &src, tree.as_ref());
-        let air: Vec<V3> = targets
-            .iter()
-            .zip(&ind)
-            .map(|(x, i)| self.freestream + V3::from(i.u) + V3::from(bound_old.velocity(x)))
-            .collect();
-        // 3. Sections.
-        let mut out = Vec::with_capacity(self.rotors.len());
-        let mut k_t = 0;
-        let mut node_air: Vec<Vec<Vec<V3>>> = Vec::new();
-        for (ri, (rot, pose)) in self.rotors.iter().zip(&poses).enumerate() {
-            let hm = &hms[ri];
-            let mut f = V3::zeros();
-            let mut m = V3::zeros();
-            let mut sections = Vec::new();
-            let mut na = Vec::new();
-            for b in 0..rot.blades {
-                for (k, st) in rot.stations.iter().enumerate() {
-                    let p = pose.hub + st.r * pose.e_r[b];
-                    let v_blade = rot.point_velocity(hm, pose, &p, st.r, b);
-                    let v_rel = air[k_t] - v_blade;
-                    k_t += 1;
-                    let sl = section_loads(&v_rel, &pose.x_h, &pose.e_r[b], rot.spin, st, &rot.polar, self.rho, self.cfg.kinematic_viscosity);
-                    if sl.coef.re_clamped && !self.state.warned_re[ri] {
-                        self.state.warned_re[ri] = true;
-                        let (lo, hi) = rot.polar.re_range();
-                        warnings.push(format!(
-                            "propeller `{}`: section at r = {:.4} m runs at Re = {:.3e}, outside the polar's [{lo:.3e}, {hi:.3e}]: clamped (warned once)",
-                            rot.name, st.r, sl.re
-                        ));
-                    }
-                    if sl.coef.alpha_clamped && !self.state.warned_alpha[ri] {
-                        self.state.warned_alpha[ri] = true;
-                        warnings.push(format!(
-                            "propeller `{}`: section at r = {:.4} m at α = {:.1}°, outside the polar: clamped (warned once)",
-                            rot.name, st.r, sl.alpha.to_degrees()
-                        ));
-                    }
-                    let dr = st.r_b - st.r_a;
-                    f += sl.force * dr;
-                    m += (st.r * pose.e_r[b]).cross(&sl.force) * dr + sl.moment * dr;
-                    self.state.rotors[ri].gamma[b][k] = sl.gamma;
-                    sections.push(sl);
-                }
-                let nodes_air: Vec<V3> = (0..rot.edges.len()).map(|j| air[k_t + j]).collect();
-                k_t += rot.edges.len();
-                na.push(nodes_air);
-            }
-            self.state.rotors[ri].sections = sections;
-            node_air.push(na);
-            out.push((f, m));
+        for (ri, ss) in secs.into_iter().enumerate() {
+            self.state.rotors[ri].sections = ss;
+            self.state.rotors[ri].gamma = gamma[ri].clone();
         }
         if !advance {
             return Ok(out);
         }
-        // 4. Shedding (eq. 12).
-        let sigma = self.cfg.core_radius;
-        let hmax = sigma / self.cfg.overlap;
-        let mut new = Particles::default();
-        let mut min_overlap = diag.min_overlap;
-        let mut put = |a: [f64; 3], b: [f64; 3], g: f64, owner: u32, new: &mut Particles| {
-            let d = sub(&b, &a);
-            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            if len == 0.0 || g == 0.0 {
-                return;
-            }
-            let n = ((len / hmax).ceil() as usize).clamp(1, 200);
-            let hh = len / n as f64;
-            min_overlap = min_overlap.min(sigma / hh);
-            for q in 0..n {
-                let s = (q as f64 + 0.5) / n as f64;
-                new.push(
-                    [a[0] + s * d[0], a[1] + s * d[1], a[2] + s * d[2]],
-                    [g * d[0] / n as f64, g * d[1] / n as f64, g * d[2] / n as f64],
-                    sigma,
-                    owner,
-                );
-            }
-        };
-        let mut gamma_old_all = Vec::new();
-        for (ri, (rot, pose)) in self.rotors.iter().zip(&poses).enumerate() {
-            let hm = &hms[ri];
-            let st_state = &self.state.rotors[ri];
-            let nline: Vec<Vec<[f64; 3]>> = (0..rot.blades)
-                .map(|b| {
-                    rot.edges
-                        .iter()
-                        .map(|&r| {
-                            let p = pose.hub + r * pose.e_r[b];
-                            [p.x, p.y, p.z]
-                        })
-                        .collect()
-                })
-                .collect();
-            // Before the first sub-step: the line where the air was one sub-step ago.
-            let (old, gamma_old): (Vec<Vec<[f64; 3]>>, Vec<Vec<f64>>) = if st_state.old_line.is_empty() {
-                let old = (0..rot.blades)
-                    .map(|b| {
-                        rot.edges
-                            .iter()
-                            .enumerate()
-                            .map(|(j, &r)| {
-                                let p = V3::from(nline[b][j]);
-                                let v = rot.point_velocity(hm, pose, &p, r, b);
-                                let q = p + (node_air[ri][b][j] - v) * h;
-                                [q.x, q.y, q.z]
-                            })
-                            .collect()
-                    })
-                    .collect();
-                (old, vec![vec![0.0; rot.stations.len()]; rot.blades])
-            } else {
-                (st_state.old_line.clone(), gamma_prev[ri].clone())
-            };
-            let owner = ri as u32;
-            for b in 0..rot.blades {
-                let g = &st_state.gamma[b];
-                let ns = rot.stations.len();
-                for k in 0..ns {
-                    // Shed: Γ_old − Γ_new along the old line (direction s·e_r).
-                    put(old[b][k], old[b][k + 1], rot.spin * (gamma_old[b][k] - g[k]), owner, &mut new);
-                }
-                for j in 0..=ns {
-                    let gl = if j > 0 { g[j - 1] } else { 0.0 };
-                    let gr = if j < ns { g[j] } else { 0.0 };
-                    // Trailing: (Γ_{j−1} − Γ_j)·s from the blade to the old line.
-                    put(nline[b][j], old[b][j], rot.spin * (gl - gr), owner, &mut new);
-                }
-            }
-            gamma_old_all.push(nline);
-        }
+        // 4. Shedding (eq. 12): the sheet of the final Γ joins the wake.
+        let sheet = self.sheet(&lines, &old, &gamma_old, &gamma, &mut min_overlap);
         diag.min_overlap = min_overlap;
-        diag.shed += new.len();
-        // 5. Convection and stretching of every particle, the new ones included.
+        diag.shed += sheet.len();
+        // 5. Convection (eq. 11) and stretching (eq. 10) of every particle, the new ones included.
         let mut all = std::mem::take(&mut self.state.particles);
-        for i in 0..new.len() {
-            all.push(new.x[i], new.alpha[i], new.sigma[i], new.owner[i]);
+        for i in 0..sheet.len() {
+            all.push(sheet.x[i], sheet.alpha[i], sheet.sigma[i], sheet.owner[i]);
         }
-        let bound_new = self.bound_segments(&poses);
         let mut ind = self.field(&all.x, &src, tree.as_ref());
-        if !new.is_empty() {
-            let extra = induced_direct(&all.x, new.sources());
-            for (a, b) in ind.iter_mut().zip(&extra) {
-                a.add(b);
+        // Corrections to the tree's sources: the new sheet, and the bound vortices' change of Γ.
+        let mut extra = sheet.clone();
+        let bound_new = self.bound_particles(&poses, &gamma, 1.0);
+        let bound_old_neg = self.bound_particles(&poses, &gamma_prev, -1.0);
+        for p in [&bound_new, &bound_old_neg] {
+            for i in 0..p.len() {
+                extra.push(p.x[i], p.alpha[i], p.sigma[i], p.owner[i]);
             }
         }
-        let fd = 1e-3 * self.cfg.segment_core.max(1e-4);
-        let seg: Vec<Induced> = {
-            use rayon::prelude::*;
-            all.x.par_iter().map(|x| bound_new.induced(x, fd)).collect()
-        };
+        let corr = induced_direct(&all.x, extra.sources());
+        for (a, b) in ind.iter_mut().zip(&corr) {
+            a.add(b);
+        }
         let nu2h = 2.0 * self.cfg.kinematic_viscosity * h;
         for i in 0..all.len() {
-            let mut g = ind[i];
-            g.add(&seg[i]);
+            let g = ind[i];
             let u = self.freestream + V3::from(g.u);
             let a = all.alpha[i];
             let mut da = [0.0; 3];
@@ -618,24 +695,22 @@ impl LlVvp {
             }
             all.sigma[i] = (all.sigma[i] * all.sigma[i] + nu2h).sqrt();
         }
-        // The old lines move with the air.
-        for (ri, nline) in gamma_old_all.into_iter().enumerate() {
-            let moved: Vec<Vec<[f64; 3]>> = nline
-                .iter()
-                .enumerate()
-                .map(|(b, line)| {
-                    line.iter()
-                        .enumerate()
-                        .map(|(j, p)| {
-                            let u = node_air[ri][b][j];
+        // The lifting lines move with the air and become the next old lines.
+        for (ri, rot) in self.rotors.iter().enumerate() {
+            self.state.rotors[ri].old_line = (0..rot.blades)
+                .map(|b| {
+                    (0..rot.edges.len())
+                        .map(|j| {
+                            let p = lines[ri][b][j];
+                            let u = node_air(&air, ri, b, j);
                             [p[0] + u.x * h, p[1] + u.y * h, p[2] + u.z * h]
                         })
                         .collect()
                 })
                 .collect();
-            self.state.rotors[ri].old_line = moved;
         }
         // 6. Cut-off and blow-up check.
+        let sigma = self.cfg.core_radius;
         let before = all.len();
         let hubs: Vec<V3> = poses.iter().map(|p| p.hub).collect();
         let (cx, cr) = (self.cfg.cutoff_x, self.cfg.cutoff_radius);
@@ -651,12 +726,20 @@ impl LlVvp {
         for i in 0..all.len() {
             let a = all.alpha[i];
             let mag = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-            let ok = mag.is_finite() && mag <= self.cfg.max_strength && all.sigma[i].is_finite() && all.sigma[i] > 0.0 && all.sigma[i] < 100.0 * sigma && all.x[i].iter().all(|v| v.is_finite());
+            let ok = mag.is_finite()
+                && mag <= self.cfg.max_strength
+                && all.sigma[i].is_finite()
+                && all.sigma[i] > 0.0
+                && all.sigma[i] < 100.0 * sigma
+                && all.x[i].iter().all(|v| v.is_finite());
             if !ok {
                 return Err(PropellerError::Failed {
                     propeller: self.rotors[all.owner[i] as usize].name.clone(),
                     step,
-                    msg: format!("particle {i} blew up (|α| = {mag:e} m³/s, σ = {:e} m, x = {:?}); lower the time step or raise the core", all.sigma[i], all.x[i]),
+                    msg: format!(
+                        "particle {i} blew up (|α| = {mag:e} m³/s, σ = {:e} m, x = {:?}); lower the time step or raise the core",
+                        all.sigma[i], all.x[i]
+                    ),
                 });
             }
         }

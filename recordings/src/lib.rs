@@ -19,3 +19,6 @@ pub use writer::{Recorder, WriteError};
 
 /// Name of the metadata record that describes the run.
 pub const RUN_METADATA: &str = "slipstream.run";
+
+/// Name of the metadata record written when a run ends (wall times, steps taken).
+pub const RUN_SUMMARY_METADATA: &str = "slipstream.run.summary";

@@ -91,30 +91,6 @@ impl Recorder {
         self.writer.as_mut().expect("recorder used after finish")
     }
 
-    fn channel_for<M: Name>(&mut self, topic: &str) -> Result<u16, WriteError> {
-        if let Some(id) = self.channels.get(topic) {
-            return Ok(*id);
-        }
-        let name = M::full_name();
-        let schema = match self.schemas.get(&name) {
-            Some(id) => *id,
-            None => {
-                let id = self
-                    .writer()
-                    .add_schema(&name, "protobuf", schemas::FILE_DESCRIPTOR_SET)
-                    .map_err(|e| self.err(e))?;
-                self.schemas.insert(name, id);
-                id
-            }
-        };
-        let id = self
-            .writer()
-            .add_channel(schema, topic, "protobuf", &BTreeMap::new())
-            .map_err(|e| self.err(e))?;
-        self.channels.insert(topic.to_string(), id);
-        Ok(id)
-    }
-
     /// Record `msg` on `topic` at simulation time `t` (s).
     pub fn write<M: Message + Name>(
         &mut self,
@@ -122,23 +98,54 @@ impl Recorder {
         t: f64,
         msg: &M,
     ) -> Result<(), WriteError> {
-        let channel_id = self.channel_for::<M>(topic)?;
-        let time = sim_time_ns(t);
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: self.sequence,
-            log_time: time,
-            publish_time: time,
-        };
-        self.sequence += 1;
-        let data = msg.encode_to_vec();
-        self.writer()
-            .write_to_known_channel(&header, &data)
-            .map_err(|e| self.err(e))?;
+        self.write_encoded(topic, &M::full_name(), sim_time_ns(t), &msg.encode_to_vec())?;
         if self.last_flush.elapsed() >= FLUSH_INTERVAL {
             self.flush()?;
         }
         Ok(())
+    }
+
+    /// Record already-encoded bytes of the message type `schema` (a full protobuf name)
+    /// on `topic` at simulation time `log_time` (ns): for tools that copy recordings.
+    pub fn write_encoded(
+        &mut self,
+        topic: &str,
+        schema: &str,
+        log_time: u64,
+        data: &[u8],
+    ) -> Result<(), WriteError> {
+        let channel_id = match self.channels.get(topic) {
+            Some(id) => *id,
+            None => {
+                let schema_id = match self.schemas.get(schema) {
+                    Some(id) => *id,
+                    None => {
+                        let id = self
+                            .writer()
+                            .add_schema(schema, "protobuf", schemas::FILE_DESCRIPTOR_SET)
+                            .map_err(|e| self.err(e))?;
+                        self.schemas.insert(schema.to_string(), id);
+                        id
+                    }
+                };
+                let id = self
+                    .writer()
+                    .add_channel(schema_id, topic, "protobuf", &BTreeMap::new())
+                    .map_err(|e| self.err(e))?;
+                self.channels.insert(topic.to_string(), id);
+                id
+            }
+        };
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        self.sequence += 1;
+        self.writer()
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.err(e))
     }
 
     /// Write a metadata record.

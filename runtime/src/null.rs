@@ -13,8 +13,9 @@ use schemas::component::{Component, ComponentError, StepOutput};
 use schemas::v1;
 use serde::Deserialize;
 
+/// Unknown keys are ignored on purpose: the null model stands in for any model of its
+/// role (e.g. in a node replay swap), taking its mesh size from the structure.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
 struct NullConfig {
     #[serde(default = "default_nodes")]
     nodes: u32,

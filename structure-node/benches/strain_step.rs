@@ -10,7 +10,9 @@ use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use structure_node::strain::dense::Cholesky;
 use structure_node::strain::inertia::MassPoints;
 use structure_node::strain::kinematics::Kinematics;
-use structure_node::strain::{LoadFrame, LoadKind, Loads, NodalLoad, SectionMass, StrainBeam, StrainSettings, StrainSystem};
+use structure_node::strain::{
+    LoadFrame, LoadKind, Loads, NodalLoad, SectionMass, StrainBeam, StrainSettings, StrainSystem,
+};
 
 /// Median wall time of `f` over enough repetitions to fill about `budget` seconds.
 fn time<F: FnMut()>(mut f: F, budget: f64) -> f64 {
@@ -32,13 +34,25 @@ fn time<F: FnMut()>(mut f: F, budget: f64) -> f64 {
 fn measure(name: &str, sys: &StrainSystem, loads: &Loads, dt: f64) {
     let n = sys.dof();
     // A moving state: a few steps under the load from rest.
-    let mut state = sys.initial_state(0.0, vec![0.0; n], vec![0.0; n], loads).expect("initial");
+    let mut state = sys
+        .initial_state(0.0, vec![0.0; n], vec![0.0; n], loads)
+        .expect("initial");
     for _ in 0..5 {
         state = sys.step(&state, loads, dt).expect("step").0;
     }
     let (eps, rate, acc) = (&state.strain, &state.rate, &state.accel);
-    let t_kin = time(|| drop(std::hint::black_box(Kinematics::evaluate(&sys.beam, eps))), 0.3);
-    let t_res = time(|| drop(std::hint::black_box(sys.dynamic_residual(eps, rate, acc, loads))), 0.3);
+    let t_kin = time(
+        || drop(std::hint::black_box(Kinematics::evaluate(&sys.beam, eps))),
+        0.3,
+    );
+    let t_res = time(
+        || {
+            drop(std::hint::black_box(
+                sys.dynamic_residual(eps, rate, acc, loads),
+            ))
+        },
+        0.3,
+    );
     let t_mass = time(
         || {
             let kin = Kinematics::evaluate(&sys.beam, eps);
@@ -88,8 +102,14 @@ fn main() {
             inertia: Matrix3::from_diagonal(&Vector3::new(0.1, 1e-4, 0.1)),
         };
         let frame = Matrix3::from_columns(&[Vector3::y(), -Vector3::x(), Vector3::z()]);
-        let beam = StrainBeam::uniform_cantilever(16.0, ne, frame, Matrix4::from_diagonal(&Vector4::new(1e8, 1e4, 2e4, 4e6)), mass)
-            .expect("beam");
+        let beam = StrainBeam::uniform_cantilever(
+            16.0,
+            ne,
+            frame,
+            Matrix4::from_diagonal(&Vector4::new(1e8, 1e4, 2e4, 4e6)),
+            mass,
+        )
+        .expect("beam");
         let sys = StrainSystem::new(beam, 0.005, StrainSettings::default());
         let loads = Loads {
             nodal: vec![NodalLoad {
@@ -104,7 +124,10 @@ fn main() {
         };
         measure(&format!("cantilever {ne} elements"), &sys, &loads, 0.002);
     }
-    let path = format!("{}/../cases/xhale-structural.toml", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../cases/xhale-structural.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
     match structure_node::case::StructureCase::load(std::path::Path::new(&path)) {
         Ok(case) => {
             let (sys, _) = StrainSystem::from_config(&case.config).expect("X-HALE strain model");
@@ -119,7 +142,12 @@ fn main() {
                 gravity: Vector3::new(0.0, 0.0, -9.807),
                 ..Default::default()
             };
-            measure(&format!("X-HALE {} elements", sys.beam.element_count()), &sys, &loads, 0.002);
+            measure(
+                &format!("X-HALE {} elements", sys.beam.element_count()),
+                &sys,
+                &loads,
+                0.002,
+            );
         }
         Err(e) => println!("X-HALE case not measured: {e}"),
     }

@@ -163,7 +163,7 @@ fn killed_node_is_named_and_the_run_stops_within_two_seconds() {
             "[nodes.propeller]\nmodel = \"null\"\nconfig = { step_sleep_s = 0.002 }",
         )
     });
-    let mut coordinator = Command::new(bin("slipstream"))
+    let coordinator = Command::new(bin("slipstream"))
         .args(["run", &case, "--out", &out_file.to_string_lossy()])
         .stderr(Stdio::piped())
         .spawn()

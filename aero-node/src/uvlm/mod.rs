@@ -5,8 +5,8 @@
 //! induced and profile drag; energy-consistent transfer to the beam nodes.
 //!
 //! Step k (inputs q_k at t_k): build the lattice at q_k; convect the wake by the onflow over dt;
-//! shed a new row from the trailing edge; solve for the bound circulation with the newest wake
-//! row carrying the trailing-edge circulation (implicit Kutta condition); compute the loads with
+//! shed a new row from the trailing edge carrying the previous step's trailing-edge circulation
+//! (Kutta condition); solve for the bound circulation; compute the loads with
 //! ∂Γ/∂t ≈ (Γ_k − Γ_{k−1})/dt; transfer them to the nodes.
 
 pub mod aic;
@@ -259,7 +259,11 @@ impl UvlmModel {
     /// `steady_wake_chords` chords along the free stream. Leaves the unsteady state untouched.
     pub fn steady(&mut self, m: &BeamMotion) -> Result<UvlmStepResult> {
         let states = self.states(m);
-        let c = self.lattices.first().map(|l| l.stations[0].chord).unwrap_or(1.0);
+        let c = self
+            .lattices
+            .iter()
+            .flat_map(|l| l.stations.iter().map(|s| s.chord))
+            .fold(0.0, f64::max);
         let step = self.freestream.normalize() * (self.settings.steady_wake_chords * c);
         let ext = ExternalInduction::default();
         let (gamma, wakes) = self.solve_steady(&states, step, 1, &ext)?;
@@ -309,19 +313,20 @@ impl UvlmModel {
         for (s, w) in wakes.iter_mut().enumerate() {
             let te = self.lattices[s].trailing_edge(&states[s]);
             w.shed(&te, self.settings.wake_rows);
+            // Kutta condition: the new row carries the trailing-edge circulation of the
+            // previous step, so the latest shed vorticity sits on the trailing-edge segment,
+            // a quarter panel behind the trailing edge (Katz & Plotkin §13.8).
+            let te_prev = self.te_gamma(s, &self.state.gamma[s]);
+            w.set_first_row(&te_prev);
         }
-        let kutta: Vec<Vec<[Vector3<f64>; 4]>> = wakes.iter().map(|w| (0..w.cols).map(|j| w.ring(0, j)).collect()).collect();
+        let no_kutta: Vec<Vec<[Vector3<f64>; 4]>> = vec![vec![]; self.lattices.len()];
         let rhs = {
-            let field = WakeField::new(&wakes, true, self.settings.core_radius, self.settings.far_field_ratio);
+            let field = WakeField::new(&wakes, false, self.settings.core_radius, self.settings.far_field_ratio);
             self.rhs(&states, t, Some(&field), ext)
         };
-        let geo = SolveGeometry { lattices: &self.lattices, states: &states, kutta_rings: &kutta, core: self.settings.core_radius };
+        let geo = SolveGeometry { lattices: &self.lattices, states: &states, kutta_rings: &no_kutta, core: self.settings.core_radius };
         let x = self.solver.solve(&geo, &rhs)?;
         let gamma = self.split(&x);
-        for (s, w) in wakes.iter_mut().enumerate() {
-            let te = self.te_gamma(s, &gamma[s]);
-            w.set_first_row(&te);
-        }
         let dgamma: Option<Vec<Vec<f64>>> = if self.settings.unsteady_loads {
             Some(gamma.iter().zip(&self.state.gamma).map(|(g, g0)| g.iter().zip(g0).map(|(a, b)| (a - b) / dt).collect()).collect())
         } else {

@@ -69,7 +69,10 @@ impl StrainComponent {
             ..Default::default()
         };
         let eps0 = if system.settings.initial_static && !loads.is_empty() {
-            system.solve_static(&loads, None).map_err(to_component)?.strain
+            system
+                .solve_static(&loads, None)
+                .map_err(to_component)?
+                .strain
         } else {
             vec![0.0; system.dof()]
         };
@@ -108,7 +111,11 @@ impl StrainComponent {
         let bs = v1::BeamState {
             node_count: n as u32,
             position: wire::flatten(&positions),
-            orientation: motion.poses.iter().flat_map(|p| wire::quaternion_of(&p.frame)).collect(),
+            orientation: motion
+                .poses
+                .iter()
+                .flat_map(|p| wire::quaternion_of(&p.frame))
+                .collect(),
             velocity: wire::flatten(&motion.velocity),
             acceleration: wire::flatten(&motion.acceleration),
             angular_velocity: wire::flatten(&motion.angular_velocity),
@@ -275,8 +282,9 @@ impl Component for StrainComponent {
             current: self.state.clone(),
             previous: self.previous.clone(),
         };
-        serde_json::to_vec(&saved)
-            .map_err(|e| ComponentError::Failed(format!("cannot serialise the strain-based state: {e}")))
+        serde_json::to_vec(&saved).map_err(|e| {
+            ComponentError::Failed(format!("cannot serialise the strain-based state: {e}"))
+        })
     }
 
     fn restore_state(&mut self, data: &[u8]) -> Result<(), ComponentError> {
@@ -288,9 +296,17 @@ impl Component for StrainComponent {
             d.strain.len() == n
                 && d.rate.len() == n
                 && d.accel.len() == n
-                && d.strain.iter().chain(&d.rate).chain(&d.accel).all(|v| v.is_finite())
+                && d.strain
+                    .iter()
+                    .chain(&d.rate)
+                    .chain(&d.accel)
+                    .all(|v| v.is_finite())
         };
-        if s.model != MODEL || s.dof != n || !fits(&s.current) || s.previous.as_ref().is_some_and(|p| !fits(p)) {
+        if s.model != MODEL
+            || s.dof != n
+            || !fits(&s.current)
+            || s.previous.as_ref().is_some_and(|p| !fits(p))
+        {
             return Err(ComponentError::Invalid(format!(
                 "state is for model '{}' with {} strains; this is {MODEL} with {n}",
                 s.model, s.dof
@@ -307,7 +323,10 @@ mod tests {
     use super::*;
 
     fn config() -> StructureConfig {
-        let path = format!("{}/../cases/patil-hale-wing.toml", env!("CARGO_MANIFEST_DIR"));
+        let path = format!(
+            "{}/../cases/patil-hale-wing.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
         let mut case = crate::case::StructureCase::load(std::path::Path::new(&path)).expect("case");
         case.config.beam.members[0].elements = 8;
         case.config
@@ -363,14 +382,34 @@ mod tests {
         c.restore_state(&saved).expect("restore");
         let second = run(&mut c);
         assert_eq!(first.len(), second.len());
-        assert!(first.iter().zip(&second).all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert!(first
+            .iter()
+            .zip(&second)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
         // A repeated step (coupling iteration) gives the same answer again.
-        let a = c.step(&tip_load(6, 10.0, 8)).expect("step").outputs.beam_state.expect("bs");
-        let b = c.step(&tip_load(6, 10.0, 8)).expect("repeat").outputs.beam_state.expect("bs");
-        assert!(a.position.iter().zip(&b.position).all(|(x, y)| x.to_bits() == y.to_bits()));
+        let a = c
+            .step(&tip_load(6, 10.0, 8))
+            .expect("step")
+            .outputs
+            .beam_state
+            .expect("bs");
+        let b = c
+            .step(&tip_load(6, 10.0, 8))
+            .expect("repeat")
+            .outputs
+            .beam_state
+            .expect("bs");
+        assert!(a
+            .position
+            .iter()
+            .zip(&b.position)
+            .all(|(x, y)| x.to_bits() == y.to_bits()));
 
         let e = c.step(&tip_load(7, f64::NAN, 8)).expect_err("NaN refused");
-        assert!(matches!(&e, ComponentError::Invalid(m) if m.contains("force")), "{e}");
+        assert!(
+            matches!(&e, ComponentError::Invalid(m) if m.contains("force")),
+            "{e}"
+        );
         let e = c.step(&tip_load(7, 1.0, 99)).expect_err("bad node refused");
         assert!(e.to_string().contains("node 99"), "{e}");
         let e = c.restore_state(b"{}").expect_err("garbage refused");

@@ -20,7 +20,9 @@ impl Lu {
     /// Factor A; refuses a non-finite matrix.
     pub fn new(a: &DMatrix<f64>, what: &str) -> Result<Self, StrainError> {
         if a.iter().any(|v| !v.is_finite()) {
-            return Err(StrainError::Singular(format!("{what}: the matrix has non-finite entries")));
+            return Err(StrainError::Singular(format!(
+                "{what}: the matrix has non-finite entries"
+            )));
         }
         Ok(Lu {
             lu: to_faer(a).partial_piv_lu(),
@@ -34,7 +36,9 @@ impl Lu {
         let x = self.lu.solve(&rhs);
         let out: Vec<f64> = (0..self.n).map(|i| x[(i, 0)]).collect();
         if out.iter().any(|v| !v.is_finite()) {
-            return Err(StrainError::Singular(format!("{what}: the matrix is singular")));
+            return Err(StrainError::Singular(format!(
+                "{what}: the matrix is singular"
+            )));
         }
         Ok(out)
     }
@@ -61,9 +65,15 @@ pub fn generalised_symmetric_eigen(
             chol = Some(c);
             break;
         }
-        sigma = if attempt == 0 { 1e-8 * kscale / mscale } else { sigma * 10.0 };
+        sigma = if attempt == 0 {
+            1e-8 * kscale / mscale
+        } else {
+            sigma * 10.0
+        };
     }
-    let chol = chol.ok_or_else(|| StrainError::Singular("stiffness cannot be shifted to positive definite".into()))?;
+    let chol = chol.ok_or_else(|| {
+        StrainError::Singular("stiffness cannot be shifted to positive definite".into())
+    })?;
     let l = chol.l();
     let linv_m = l
         .solve_lower_triangular(&ms)
@@ -84,7 +94,7 @@ pub fn generalised_symmetric_eigen(
     let mut count = 0;
     for i in (0..n).rev() {
         let mu = s[i];
-        if !(mu > 1e-14 * mu_max) {
+        if mu.is_nan() || mu <= 1e-14 * mu_max {
             break;
         }
         values.push(1.0 / mu - sigma);
@@ -129,7 +139,9 @@ impl Cholesky {
     /// Factor H (its lower triangle is read); refuses a matrix that is not positive definite.
     pub fn new(h: &DMatrix<f64>, what: &str) -> Result<Self, StrainError> {
         if h.iter().any(|v| !v.is_finite()) {
-            return Err(StrainError::Singular(format!("{what}: the matrix has non-finite entries")));
+            return Err(StrainError::Singular(format!(
+                "{what}: the matrix has non-finite entries"
+            )));
         }
         let llt = to_faer(h)
             .llt(Side::Lower)

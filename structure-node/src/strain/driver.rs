@@ -70,7 +70,10 @@ pub fn run_times(path: &Path) -> Result<(Option<f64>, Option<f64>), DriverError>
     let text = std::fs::read_to_string(path).map_err(|e| err(&p, e))?;
     let v: toml::Value = toml::from_str(&text).map_err(|e| err(&p, e))?;
     let run = v.get("run");
-    let get = |k: &str| run.and_then(|r| r.get(k)).and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)));
+    let get = |k: &str| {
+        run.and_then(|r| r.get(k))
+            .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
+    };
     Ok((get("t_end"), get("dt")))
 }
 
@@ -105,13 +108,19 @@ pub fn run_static(path: &Path, json: Option<&Path>) -> Result<Vec<f64>, DriverEr
         "{p}: static equilibrium (strain-based) in {} Newton iterations over {} load steps, relative residual {:.2e}",
         sol.iterations, sol.load_steps, sol.residual
     );
-    println!("{:>5} {:>24} {:>11} {:>11} {:>11}", "node", "name", "dx (m)", "dy (m)", "dz (m)");
+    println!(
+        "{:>5} {:>24} {:>11} {:>11} {:>11}",
+        "node", "name", "dx (m)", "dy (m)", "dz (m)"
+    );
     let mut nodes = Vec::with_capacity(poses.len());
     for (i, pose) in poses.iter().enumerate() {
         let d = pose.position - model.nodes[i];
-        let free_end = !model.parent.iter().any(|q| *q == Some(i));
+        let free_end = !model.parent.contains(&Some(i));
         if free_end {
-            println!("{i:>5} {:>24} {:>11.5} {:>11.5} {:>11.5}", model.node_names[i], d.x, d.y, d.z);
+            println!(
+                "{i:>5} {:>24} {:>11.5} {:>11.5} {:>11.5}",
+                model.node_names[i], d.x, d.y, d.z
+            );
         }
         nodes.push(NodeReport {
             name: model.node_names[i].clone(),
@@ -127,7 +136,11 @@ pub fn run_static(path: &Path, json: Option<&Path>) -> Result<Vec<f64>, DriverEr
             load_steps: sol.load_steps,
             relative_residual: sol.residual,
             strain_energy_j: sys.beam.strain_energy(&sol.strain),
-            strain: sol.strain.chunks(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
+            strain: sol
+                .strain
+                .chunks(4)
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect(),
             nodes,
         };
         write_json(out, &report)?;
@@ -172,7 +185,12 @@ pub fn mode_type(m: &Mode) -> &'static str {
 }
 
 /// `structure-node modal CASE [--about static]` for the strain-based model.
-pub fn run_modal(path: &Path, about_static: bool, count: Option<usize>, json: Option<&Path>) -> Result<(), DriverError> {
+pub fn run_modal(
+    path: &Path,
+    about_static: bool,
+    count: Option<usize>,
+    json: Option<&Path>,
+) -> Result<(), DriverError> {
     let p = path.display().to_string();
     let (sys, _, loads) = load_case(path)?;
     let count = count.unwrap_or(10);
@@ -182,11 +200,22 @@ pub fn run_modal(path: &Path, about_static: bool, count: Option<usize>, json: Op
     } else {
         (vec![0.0; sys.dof()], "undeformed", None)
     };
-    let modes = sys.modes(&eps, tangent_loads, count).map_err(|e| err(&p, e))?;
-    println!("{p}: {} modes (strain-based, clamped, about the {about} state)", modes.len());
+    let modes = sys
+        .modes(&eps, tangent_loads, count)
+        .map_err(|e| err(&p, e))?;
+    println!(
+        "{p}: {} modes (strain-based, clamped, about the {about} state)",
+        modes.len()
+    );
     println!("{:>4} {:>12} {:>12}  type", "mode", "f (Hz)", "ω (rad/s)");
     for (i, m) in modes.iter().enumerate() {
-        println!("{:>4} {:>12.5} {:>12.5}  {}", i + 1, m.frequency_hz, m.omega, mode_type(m));
+        println!(
+            "{:>4} {:>12.5} {:>12.5}  {}",
+            i + 1,
+            m.frequency_hz,
+            m.omega,
+            mode_type(m)
+        );
     }
     if let Some(out) = json {
         let report = ModalJson {
@@ -223,33 +252,52 @@ struct DynamicLine<'a> {
 /// `structure-node dynamic CASE --out FILE`: nonlinear dynamics from rest, undeformed, under
 /// gravity and the driver loads applied as a step at t0 = 0; one JSON object per step (time,
 /// Newton iterations, energies, tip positions) in FILE (JSON lines).
-pub fn run_dynamic(path: &Path, out: &Path, t_end: Option<f64>, dt: Option<f64>) -> Result<(), DriverError> {
+pub fn run_dynamic(
+    path: &Path,
+    out: &Path,
+    t_end: Option<f64>,
+    dt: Option<f64>,
+) -> Result<(), DriverError> {
     let p = path.display().to_string();
     let (sys, model, loads) = load_case(path)?;
     let (case_t_end, case_dt) = run_times(path)?;
-    let t_end = t_end.or(case_t_end).ok_or_else(|| err(&p, "no t_end: give --t-end or [run].t_end"))?;
-    let dt = dt.or(case_dt).ok_or_else(|| err(&p, "no dt: give --dt or [run].dt"))?;
+    let t_end = t_end
+        .or(case_t_end)
+        .ok_or_else(|| err(&p, "no t_end: give --t-end or [run].t_end"))?;
+    let dt = dt
+        .or(case_dt)
+        .ok_or_else(|| err(&p, "no dt: give --dt or [run].dt"))?;
     if !(dt > 0.0 && t_end > 0.0 && dt.is_finite() && t_end.is_finite()) {
-        return Err(err(&p, format!("t_end = {t_end}, dt = {dt} must be positive")));
+        return Err(err(
+            &p,
+            format!("t_end = {t_end}, dt = {dt} must be positive"),
+        ));
     }
     let steps = (t_end / dt).round() as u64;
     let n = sys.dof();
     let mut state = sys
         .initial_state(0.0, vec![0.0; n], vec![0.0; n], &loads)
         .map_err(|e| err(&p, e))?;
-    let tips: Vec<usize> = (1..model.node_count()).filter(|&i| !model.parent.iter().any(|q| *q == Some(i))).collect();
+    let tips: Vec<usize> = (1..model.node_count())
+        .filter(|&i| !model.parent.contains(&Some(i)))
+        .collect();
     let o = out.display().to_string();
     let file = std::fs::File::create(out).map_err(|e| err(&o, format!("cannot create: {e}")))?;
     let mut w = std::io::BufWriter::new(file);
     let started = std::time::Instant::now();
     let mut total_iter = 0;
     for k in 1..=steps {
-        let (next, rep) = sys.step(&state, &loads, dt).map_err(|e| err(&p, format!("step {k}: {e}")))?;
+        let (next, rep) = sys
+            .step(&state, &loads, dt)
+            .map_err(|e| err(&p, format!("step {k}: {e}")))?;
         state = next;
         state.time = k as f64 * dt;
         total_iter += rep.iterations;
         let poses = Kinematics::node_poses(&sys.beam, &state.strain);
-        let tip_pos: Vec<(usize, [f64; 3])> = tips.iter().map(|&i| (i, poses[i].position.into())).collect();
+        let tip_pos: Vec<(usize, [f64; 3])> = tips
+            .iter()
+            .map(|&i| (i, poses[i].position.into()))
+            .collect();
         let (kin_e, strain_e) = sys.energy(&state.strain, &state.rate);
         let line = DynamicLine {
             t: state.time,

@@ -38,11 +38,18 @@ pub struct StepReport {
 
 /// J̇·ε̇ in twist form for every node and quadrature point: the directional derivative of the
 /// velocity twists along ε̇, by central differences with ‖h·ε̇‖∞ = 1e-6.
-pub fn bias_accelerations(beam: &StrainBeam, eps: &[f64], rate: &[f64]) -> (Vec<Vector6<f64>>, Vec<Vector6<f64>>) {
+pub fn bias_accelerations(
+    beam: &StrainBeam,
+    eps: &[f64],
+    rate: &[f64],
+) -> (Vec<Vector6<f64>>, Vec<Vector6<f64>>) {
     let amax = rate.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     let ne = beam.element_count();
     if amax == 0.0 {
-        return (vec![Vector6::zeros(); ne + 1], vec![Vector6::zeros(); ne * super::kinematics::NG]);
+        return (
+            vec![Vector6::zeros(); ne + 1],
+            vec![Vector6::zeros(); ne * super::kinematics::NG],
+        );
     }
     let h = 1e-6 / amax;
     let ep: Vec<f64> = eps.iter().zip(rate).map(|(e, r)| e + h * r).collect();
@@ -58,7 +65,14 @@ pub fn bias_accelerations(beam: &StrainBeam, eps: &[f64], rate: &[f64]) -> (Vec<
 
 impl StrainSystem {
     /// Q_in(ε, ε̇, ε̈): generalised inertial force, with the kinematics of ε already evaluated.
-    pub fn inertial_force(&self, kin: &Kinematics, masses: &MassPoints, eps: &[f64], rate: &[f64], acc: &[f64]) -> Vec<f64> {
+    pub fn inertial_force(
+        &self,
+        kin: &Kinematics,
+        masses: &MassPoints,
+        eps: &[f64],
+        rate: &[f64],
+        acc: &[f64],
+    ) -> Vec<f64> {
         let tw = kin.twists(&self.beam, rate);
         let mut at = kin.twists(&self.beam, acc);
         let bias = bias_accelerations(&self.beam, eps, rate);
@@ -73,7 +87,13 @@ impl StrainSystem {
     }
 
     /// Residual of the equations of motion and the generalised mass at ε.
-    pub fn dynamic_residual(&self, eps: &[f64], rate: &[f64], acc: &[f64], loads: &Loads) -> (Vec<f64>, MassPoints, Kinematics) {
+    pub fn dynamic_residual(
+        &self,
+        eps: &[f64],
+        rate: &[f64],
+        acc: &[f64],
+        loads: &Loads,
+    ) -> (Vec<f64>, MassPoints, Kinematics) {
         let kin = Kinematics::evaluate(&self.beam, eps);
         let masses = MassPoints::new(&self.beam, &kin);
         let q_in = self.inertial_force(&kin, &masses, eps, rate, acc);
@@ -87,41 +107,75 @@ impl StrainSystem {
     }
 
     /// Consistent initial state: solve M_FF·ε̈₀ = R_F − K_FF·ε₀ − β·K_FF·ε̇₀ − Q_in(ε₀, ε̇₀, 0).
-    pub fn initial_state(&self, time: f64, strain: Vec<f64>, rate: Vec<f64>, loads: &Loads) -> Result<DynamicState, StrainError> {
+    pub fn initial_state(
+        &self,
+        time: f64,
+        strain: Vec<f64>,
+        rate: Vec<f64>,
+        loads: &Loads,
+    ) -> Result<DynamicState, StrainError> {
         loads.validate(&self.beam)?;
         let zero = vec![0.0; strain.len()];
         let (r, masses, kin) = self.dynamic_residual(&strain, &rate, &zero, loads);
         let m = masses.generalised_mass(&self.beam, &kin);
         let a = Cholesky::new(&m, "generalised mass")?.solve(&r);
         let accel = a.iter().map(|v| -v).collect();
-        Ok(DynamicState { time, strain, rate, accel })
+        Ok(DynamicState {
+            time,
+            strain,
+            rate,
+            accel,
+        })
     }
 
-    /// One Newmark step of length `dt` with the loads held at their given values.
-    pub fn step(&self, state: &DynamicState, loads: &Loads, dt: f64) -> Result<(DynamicState, StepReport), StrainError> {
+    /// One Newmark step of length `dt` with the loads held at their given values: modified
+    /// Newton iterations with the tangent factored once, at the predictor.
+    pub fn step(
+        &self,
+        state: &DynamicState,
+        loads: &Loads,
+        dt: f64,
+    ) -> Result<(DynamicState, StepReport), StrainError> {
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(StrainError::Load(format!("time step dt = {dt} must be positive")));
+            return Err(StrainError::Load(format!(
+                "time step dt = {dt} must be positive"
+            )));
         }
         loads.validate(&self.beam)?;
+        self.newton_step(state, loads, dt, None, self.settings.dynamic_max_iterations)
+    }
+
+    /// Modified Newton iterations of one Newmark step with the given factored tangent, or the
+    /// tangent at the predictor when `None`.
+    fn newton_step(
+        &self,
+        state: &DynamicState,
+        loads: &Loads,
+        dt: f64,
+        given: Option<&Cholesky>,
+        max_iterations: usize,
+    ) -> Result<(DynamicState, StepReport), StrainError> {
         let s = &self.settings;
         let (g, b) = (s.newmark_gamma, s.newmark_beta);
         let n = state.strain.len();
         let (e0, v0, a0) = (&state.strain, &state.rate, &state.accel);
-        // Predictor: constant acceleration.
+        // Predictor: constant velocity (the constant-acceleration one amplifies the
+        // period-two ringing of nearly massless stiff members).
         let mut eps: Vec<f64> = (0..n).map(|i| e0[i] + dt * v0[i]).collect();
         let newmark = |eps: &[f64]| -> (Vec<f64>, Vec<f64>) {
             let acc: Vec<f64> = (0..n)
                 .map(|i| (eps[i] - e0[i] - dt * v0[i]) / (b * dt * dt) - (0.5 / b - 1.0) * a0[i])
                 .collect();
-            let rate: Vec<f64> = (0..n).map(|i| v0[i] + dt * ((1.0 - g) * a0[i] + g * acc[i])).collect();
+            let rate: Vec<f64> = (0..n)
+                .map(|i| v0[i] + dt * ((1.0 - g) * a0[i] + g * acc[i]))
+                .collect();
             (rate, acc)
         };
         let scale_k = 1.0 + g / (b * dt) * self.damping_beta;
         let emax0 = e0.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         let mut last = f64::INFINITY;
-        // Modified Newton: the tangent is factored once per step, at the predictor.
-        let mut factor: Option<Cholesky> = None;
-        for it in 1..=s.dynamic_max_iterations {
+        let mut own: Option<Cholesky> = None;
+        for it in 1..=max_iterations {
             let (rate, acc) = newmark(&eps);
             let (r, masses, kin) = self.dynamic_residual(&eps, &rate, &acc, loads);
             if r.iter().any(|v| !v.is_finite()) {
@@ -131,12 +185,12 @@ impl StrainSystem {
                     increment: f64::NAN,
                 });
             }
-            if factor.is_none() {
+            if given.is_none() && own.is_none() {
                 let m = masses.generalised_mass(&self.beam, &kin);
                 let tangent = m / (b * dt * dt) + &self.stiffness * scale_k;
-                factor = Some(Cholesky::new(&tangent, "dynamic tangent")?);
+                own = Some(Cholesky::new(&tangent, "dynamic tangent")?);
             }
-            let Some(f) = &factor else {
+            let Some(f) = given.or(own.as_ref()) else {
                 return Err(StrainError::Singular("dynamic tangent missing".into()));
             };
             let dx = f.solve(&r);
@@ -150,7 +204,6 @@ impl StrainSystem {
             last = dmax / emax;
             // Converged, or stalled at the round-off floor of the finite-difference velocity
             // terms (no longer shrinking, and within 100× the tolerance).
-            if std::env::var("STRAIN_DEBUG").is_ok() { eprintln!("it {it} inc {last:.3e}"); }
             let stalled = it >= 4 && last > 0.5 * prev && last < 100.0 * s.dynamic_tolerance;
             if last <= s.dynamic_tolerance || stalled {
                 let (rate, accel) = newmark(&eps);
@@ -170,7 +223,7 @@ impl StrainSystem {
         }
         Err(StrainError::DynamicNotConverged {
             time: state.time + dt,
-            iterations: s.dynamic_max_iterations,
+            iterations: max_iterations,
             increment: last,
         })
     }
@@ -181,6 +234,9 @@ impl StrainSystem {
         let kin = Kinematics::evaluate(&self.beam, eps);
         let masses = MassPoints::new(&self.beam, &kin);
         let tw = kin.twists(&self.beam, rate);
-        (masses.kinetic_energy(&kin, &tw.0, &tw.1), self.beam.strain_energy(eps))
+        (
+            masses.kinetic_energy(&kin, &tw.0, &tw.1),
+            self.beam.strain_energy(eps),
+        )
     }
 }

@@ -225,7 +225,11 @@ mod tests {
         ] {
             let a = element_exp(&e, s);
             let b = taylor_exp(&e, s);
-            assert!((a - b).norm() < 1e-12 * b.norm(), "{e:?} {s}: {}", (a - b).norm());
+            assert!(
+                (a - b).norm() < 1e-12 * b.norm(),
+                "{e:?} {s}: {}",
+                (a - b).norm()
+            );
         }
     }
 
@@ -238,7 +242,10 @@ mod tests {
         let (h, dh) = propagate_with_derivatives(&e, 1.3, &h0);
         assert!((exp * h0 - h).norm() < 1e-13 * h.norm());
         for i in 0..4 {
-            assert!((d[i] * h0 - dh[i]).norm() < 1e-13 * (1.0 + dh[i].norm()), "i={i}");
+            assert!(
+                (d[i] * h0 - dh[i]).norm() < 1e-13 * (1.0 + dh[i].norm()),
+                "i={i}"
+            );
         }
     }
 
@@ -260,7 +267,11 @@ mod tests {
                 ep[i] += h;
                 em[i] -= h;
                 let fd = (element_exp(&ep, s) - element_exp(&em, s)) / (2.0 * h);
-                assert!((fd - d[i]).norm() < 1e-7, "{e:?} i={i}: {}", (fd - d[i]).norm());
+                assert!(
+                    (fd - d[i]).norm() < 1e-7,
+                    "{e:?} i={i}: {}",
+                    (fd - d[i]).norm()
+                );
             }
         }
     }

@@ -11,7 +11,7 @@
 
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3, Vector6};
 
-use super::kinematics::{point_motion, spatial_wrench, Kinematics, Pose, NG, GAUSS};
+use super::kinematics::{point_motion, spatial_wrench, Kinematics, Pose, GAUSS, NG};
 use super::model::{skew, StrainBeam};
 
 /// A rigid mass point in the body frame for the current configuration.
@@ -37,20 +37,28 @@ impl MassPoint {
     pub fn spatial(&self, p: &Vector3<f64>) -> Matrix6<f64> {
         let mut mq = Matrix6::zeros();
         let mc = skew(&self.c) * self.m;
-        mq.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * self.m));
+        mq.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * self.m));
         mq.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-mc));
         mq.fixed_view_mut::<3, 3>(3, 0).copy_from(&mc);
         mq.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.j);
         let mut x = Matrix6::zeros();
         x.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(p)));
-        x.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
-        x.fixed_view_mut::<3, 3>(3, 0).copy_from(&Matrix3::identity());
+        x.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&Matrix3::identity());
+        x.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&Matrix3::identity());
         x.transpose() * mq * x
     }
 
     /// Inertial load [moment about the origin; force] for the spatial twist `t` and spatial
     /// acceleration `acc` (= dt/dt) of the point's frame.
-    pub fn inertial_wrench(&self, p: &Vector3<f64>, t: &Vector6<f64>, acc: &Vector6<f64>) -> Vector6<f64> {
+    pub fn inertial_wrench(
+        &self,
+        p: &Vector3<f64>,
+        t: &Vector6<f64>,
+        acc: &Vector6<f64>,
+    ) -> Vector6<f64> {
         if self.m == 0.0 && self.j == Matrix3::zeros() {
             return Vector6::zeros();
         }
@@ -73,7 +81,9 @@ impl MassPoint {
     pub fn kinetic_energy(&self, p: &Vector3<f64>, t: &Vector6<f64>) -> f64 {
         let (v, w) = point_motion(t, p);
         // ½m|v|² + m·v·(ω × c) + ½ωᵀJω
-        0.5 * self.m * v.norm_squared() + self.m * v.dot(&w.cross(&self.c)) + 0.5 * w.dot(&(self.j * w))
+        0.5 * self.m * v.norm_squared()
+            + self.m * v.dot(&w.cross(&self.c))
+            + 0.5 * w.dot(&(self.j * w))
     }
 }
 
@@ -107,14 +117,23 @@ impl MassPoints {
             // Sum about the node: first moments add, inertias about the node add.
             let mc = acc.c * acc.m + c * nm.offset * nm.mass;
             acc.m += nm.mass;
-            acc.c = if acc.m > 0.0 { mc / acc.m } else { Vector3::zeros() };
+            acc.c = if acc.m > 0.0 {
+                mc / acc.m
+            } else {
+                Vector3::zeros()
+            };
             acc.j += c * nm.inertia * c.transpose();
         }
         MassPoints { points, nodes }
     }
 
     /// Total kinetic energy for the node and point twists of a velocity field.
-    pub fn kinetic_energy(&self, kin: &Kinematics, node_t: &[Vector6<f64>], point_t: &[Vector6<f64>]) -> f64 {
+    pub fn kinetic_energy(
+        &self,
+        kin: &Kinematics,
+        node_t: &[Vector6<f64>],
+        point_t: &[Vector6<f64>],
+    ) -> f64 {
         let mut t = 0.0;
         for (q, mp) in self.points.iter().enumerate() {
             t += mp.kinetic_energy(&kin.points[q].position, &point_t[q]);
@@ -186,7 +205,8 @@ impl MassPoints {
             for &k in &beam.ancestors[e] {
                 let mke = kin.tip_twists[k].transpose() * f;
                 m.view_mut((4 * k, 4 * e), (4, 4)).copy_from(&mke);
-                m.view_mut((4 * e, 4 * k), (4, 4)).copy_from(&mke.transpose());
+                m.view_mut((4 * e, 4 * k), (4, 4))
+                    .copy_from(&mke.transpose());
             }
         }
         // Symmetrise the diagonal blocks against round-off.
@@ -222,7 +242,10 @@ mod tests {
         let t_matrix = 0.5 * (r.transpose() * &m * &r)[(0, 0)];
         let tw = kin.twists(&beam, &rate);
         let t_points = mp.kinetic_energy(&kin, &tw.0, &tw.1);
-        assert!((t_matrix - t_points).abs() < 1e-12 * t_points, "{t_matrix} vs {t_points}");
+        assert!(
+            (t_matrix - t_points).abs() < 1e-12 * t_points,
+            "{t_matrix} vs {t_points}"
+        );
         // And the inertial force at zero velocity is M_FF·ε̈.
         let zero = vec![0.0; n];
         let tw0 = kin.twists(&beam, &zero);
@@ -231,7 +254,12 @@ mod tests {
         let q = kin.generalised_force(&beam, &w.0, &w.1);
         let mq = &m * &r;
         for i in 0..n {
-            assert!((q[i] - mq[i]).abs() < 1e-12 * mq.amax(), "{i}: {} vs {}", q[i], mq[i]);
+            assert!(
+                (q[i] - mq[i]).abs() < 1e-12 * mq.amax(),
+                "{i}: {} vs {}",
+                q[i],
+                mq[i]
+            );
         }
     }
 }

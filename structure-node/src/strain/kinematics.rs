@@ -40,7 +40,8 @@ impl Pose {
         let mut h = Matrix4x3::zeros();
         h.row_mut(0).copy_from(&self.position.transpose());
         for i in 0..3 {
-            h.row_mut(i + 1).copy_from(&self.frame.column(i).transpose());
+            h.row_mut(i + 1)
+                .copy_from(&self.frame.column(i).transpose());
         }
         h
     }
@@ -134,15 +135,15 @@ impl Kinematics {
             let (h, d) = propagate_with_derivatives(&strain, el.length, &h0);
             let tip = Pose::from_h(&h);
             let mut s = Twists::zeros();
-            for i in 0..4 {
-                s.set_column(i, &tip.twist_of(&d[i]));
+            for (i, di) in d.iter().enumerate() {
+                s.set_column(i, &tip.twist_of(di));
             }
             for (xi, _) in GAUSS {
                 let (h, d) = propagate_with_derivatives(&strain, xi * el.length, &h0);
                 let pose = Pose::from_h(&h);
                 let mut g = Twists::zeros();
-                for i in 0..4 {
-                    g.set_column(i, &pose.twist_of(&d[i]));
+                for (i, di) in d.iter().enumerate() {
+                    g.set_column(i, &pose.twist_of(di));
                 }
                 points.push(pose);
                 point_twists.push(g);
@@ -186,7 +187,11 @@ impl Kinematics {
 
     /// Spatial twists of every node and quadrature point for generalised velocities ε̇:
     /// T_tip(e) = T_start(e) + S_e·ε̇_e, T_q = T_start(e) + G_q·ε̇_e (J_hε·ε̇ in twist form).
-    pub fn twists(&self, beam: &StrainBeam, rate: &[f64]) -> (Vec<Vector6<f64>>, Vec<Vector6<f64>>) {
+    pub fn twists(
+        &self,
+        beam: &StrainBeam,
+        rate: &[f64],
+    ) -> (Vec<Vector6<f64>>, Vec<Vector6<f64>>) {
         let ne = beam.element_count();
         let mut node_t = vec![Vector6::zeros(); ne + 1];
         let mut point_t = Vec::with_capacity(ne * NG);
@@ -195,7 +200,12 @@ impl Kinematics {
                 None => Vector6::zeros(),
                 Some(p) => node_t[p + 1],
             };
-            let r = nalgebra::Vector4::new(rate[4 * e], rate[4 * e + 1], rate[4 * e + 2], rate[4 * e + 3]);
+            let r = nalgebra::Vector4::new(
+                rate[4 * e],
+                rate[4 * e + 1],
+                rate[4 * e + 2],
+                rate[4 * e + 3],
+            );
             node_t[e + 1] = t0 + self.tip_twists[e] * r;
             for g in 0..NG {
                 point_t.push(t0 + self.point_twists[NG * e + g] * r);
@@ -302,11 +312,11 @@ pub(crate) mod tests {
                 assert!((v - dp).norm() < 1e-7, "{what} dof {j}: δp {v} vs {dp}");
                 assert!((w - dth).norm() < 1e-7, "{what} dof {j}: δθ {w} vs {dth}");
             };
-            for n in 0..beam.node_count() {
-                check(&kp.nodes[n], &km.nodes[n], &kin.nodes[n], &node_t[n], "node");
+            for (n, t) in node_t.iter().enumerate() {
+                check(&kp.nodes[n], &km.nodes[n], &kin.nodes[n], t, "node");
             }
-            for q in 0..kin.points.len() {
-                check(&kp.points[q], &km.points[q], &kin.points[q], &point_t[q], "point");
+            for (q, t) in point_t.iter().enumerate() {
+                check(&kp.points[q], &km.points[q], &kin.points[q], t, "point");
             }
         }
     }
@@ -320,8 +330,9 @@ pub(crate) mod tests {
             cg: Vector3::zeros(),
             inertia: Matrix3::identity(),
         };
-        let beam = StrainBeam::uniform_cantilever(2.0, 8, Matrix3::identity(), Matrix4::identity(), mass)
-            .expect("valid");
+        let beam =
+            StrainBeam::uniform_cantilever(2.0, 8, Matrix3::identity(), Matrix4::identity(), mass)
+                .expect("valid");
         let kappa = 0.9;
         let mut eps = vec![0.0; beam.dof()];
         for e in 0..8 {
@@ -330,7 +341,11 @@ pub(crate) mod tests {
         let nodes = Kinematics::node_poses(&beam, &eps);
         let tip = nodes[8].position;
         let l = 2.0;
-        let expected = Vector3::new((kappa * l).sin() / kappa, 0.0, -(1.0 - (kappa * l).cos()) / kappa);
+        let expected = Vector3::new(
+            (kappa * l).sin() / kappa,
+            0.0,
+            -(1.0 - (kappa * l).cos()) / kappa,
+        );
         assert!((tip - expected).norm() < 1e-12, "{tip} vs {expected}");
         let c = nodes[8].frame;
         assert!((c.transpose() * c - Matrix3::identity()).norm() < 1e-13);

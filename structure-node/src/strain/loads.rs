@@ -63,7 +63,13 @@ pub struct Loads {
 /// Body-frame vector of a load stated in `frame` with behaviour `kind`, on a section whose
 /// current frame is C and undeformed frame C₀: dead body f; dead local C₀·f; follower local C·f;
 /// follower body C·C₀ᵀ·f.
-fn body_vector(v: &Vector3<f64>, frame: LoadFrame, kind: LoadKind, c: &Matrix3<f64>, c0: &Matrix3<f64>) -> Vector3<f64> {
+fn body_vector(
+    v: &Vector3<f64>,
+    frame: LoadFrame,
+    kind: LoadKind,
+    c: &Matrix3<f64>,
+    c0: &Matrix3<f64>,
+) -> Vector3<f64> {
     match (kind, frame) {
         (LoadKind::Dead, LoadFrame::Body) => *v,
         (LoadKind::Dead, LoadFrame::Local) => c0 * v,
@@ -83,8 +89,15 @@ impl Loads {
                     beam.node_count()
                 )));
             }
-            if l.force.iter().chain(l.moment.iter()).any(|v| !v.is_finite()) {
-                return Err(StrainError::Load(format!("nodal load {i} at node {} is not finite", l.node)));
+            if l.force
+                .iter()
+                .chain(l.moment.iter())
+                .any(|v| !v.is_finite())
+            {
+                return Err(StrainError::Load(format!(
+                    "nodal load {i} at node {} is not finite",
+                    l.node
+                )));
             }
         }
         for (i, l) in self.distributed.iter().enumerate() {
@@ -95,7 +108,11 @@ impl Loads {
                     beam.element_count()
                 )));
             }
-            if l.force.iter().chain(l.moment.iter()).any(|v| !v.is_finite()) {
+            if l.force
+                .iter()
+                .chain(l.moment.iter())
+                .any(|v| !v.is_finite())
+            {
                 return Err(StrainError::Load(format!(
                     "distributed load {i} on element {} is not finite",
                     l.element

@@ -33,7 +33,12 @@ pub struct Mode {
 impl StrainSystem {
     /// The lowest `count` modes about the strains `eps` (the undeformed state for ε = 0);
     /// `loads` adds their load stiffness (pass the loads of the equilibrium ε).
-    pub fn modes(&self, eps: &[f64], loads: Option<&Loads>, count: usize) -> Result<Vec<Mode>, StrainError> {
+    pub fn modes(
+        &self,
+        eps: &[f64],
+        loads: Option<&Loads>,
+        count: usize,
+    ) -> Result<Vec<Mode>, StrainError> {
         let kin = Kinematics::evaluate(&self.beam, eps);
         let masses = MassPoints::new(&self.beam, &kin);
         let m = masses.generalised_mass(&self.beam, &kin);

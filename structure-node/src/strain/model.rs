@@ -104,9 +104,7 @@ impl StrainBeam {
                 StrainError::Model(format!("element {e}: mass set index {} missing", el.mass))
             })?;
             let stiffness = section.stiffness_matrix();
-            if stiffness.iter().any(|v| !v.is_finite())
-                || stiffness.cholesky().is_none()
-            {
+            if stiffness.iter().any(|v| !v.is_finite()) || stiffness.cholesky().is_none() {
                 return Err(StrainError::Model(format!(
                     "element {e} (member '{}'): section '{}' stiffness is not positive definite",
                     model.members[el.member].name, section.name

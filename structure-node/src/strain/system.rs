@@ -123,13 +123,18 @@ impl StrainSettings {
             .map_err(|e: toml::de::Error| StrainError::Settings(format!("[strain]: {e}")))?;
         if s.load_steps == 0 || s.max_iterations == 0 || s.dynamic_max_iterations == 0 {
             return Err(StrainError::Settings(
-                "[strain]: load_steps, max_iterations and dynamic_max_iterations must be ≥ 1".into(),
+                "[strain]: load_steps, max_iterations and dynamic_max_iterations must be ≥ 1"
+                    .into(),
             ));
         }
         if !(s.tolerance > 0.0 && s.dynamic_tolerance > 0.0) {
-            return Err(StrainError::Settings("[strain]: tolerances must be positive".into()));
+            return Err(StrainError::Settings(
+                "[strain]: tolerances must be positive".into(),
+            ));
         }
-        if !(s.newmark_gamma >= 0.5 && s.newmark_beta >= 0.25 * (s.newmark_gamma + 0.5).powi(2) - 1e-12) {
+        if !(s.newmark_gamma >= 0.5
+            && s.newmark_beta >= 0.25 * (s.newmark_gamma + 0.5).powi(2) - 1e-12)
+        {
             return Err(StrainError::Settings(format!(
                 "[strain]: Newmark γ = {}, β = {} is not unconditionally stable (need γ ≥ ½, β ≥ (γ+½)²/4)",
                 s.newmark_gamma, s.newmark_beta
@@ -190,8 +195,10 @@ impl StrainSystem {
 
     /// Build from a case's structure table.
     pub fn from_config(cfg: &StructureConfig) -> Result<(Self, BeamModel), StrainError> {
-        cfg.validate_settings().map_err(|e| StrainError::Model(e.to_string()))?;
-        let model = BeamModel::from_config(&cfg.beam).map_err(|e| StrainError::Model(e.to_string()))?;
+        cfg.validate_settings()
+            .map_err(|e| StrainError::Model(e.to_string()))?;
+        let model =
+            BeamModel::from_config(&cfg.beam).map_err(|e| StrainError::Model(e.to_string()))?;
         let beam = StrainBeam::from_beam_model(&model)?;
         let settings = StrainSettings::from_table(&cfg.strain)?;
         Ok((Self::new(beam, cfg.damping_beta, settings), model))
@@ -242,7 +249,11 @@ impl StrainSystem {
     /// Nonlinear static equilibrium K_FF·ε = R_F(ε) by Newton iterations with the full
     /// tangent K_FF − ∂R_F/∂ε, applying the loads in `load_steps` equal increments (halved on
     /// failure, up to 8 times).
-    pub fn solve_static(&self, loads: &Loads, initial: Option<&[f64]>) -> Result<StaticSolution, StrainError> {
+    pub fn solve_static(
+        &self,
+        loads: &Loads,
+        initial: Option<&[f64]>,
+    ) -> Result<StaticSolution, StrainError> {
         loads.validate(&self.beam)?;
         let n = self.dof();
         let mut eps = initial.map_or_else(|| vec![0.0; n], |v| v.to_vec());

@@ -1,0 +1,119 @@
+//! One structural step (two propeller sub-steps) of the five X-HALE propellers with about 10⁴
+//! wake particles and a synthetic X-HALE-sized lattice + wake from aero-node.
+
+use propeller_node::component::Factory;
+use propeller_node::isolated::single_node_beam;
+use schemas::component::ComponentFactory;
+use schemas::v1;
+use std::time::Instant;
+
+const GEOM: &str = include_str!("../../cases/propellers/apc11x55e_standin_geometry.csv");
+const POLAR: &str = include_str!("../../cases/propellers/naca4412_re1.5e6_polar.csv");
+
+/// A beam along y with nodes at y = −2 … 2 (5 nodes, 1 m apart).
+fn beam() -> v1::BeamState {
+    let mut b = single_node_beam();
+    let n = 5;
+    b.node_count = n;
+    b.position = (0..n).flat_map(|i| [0.0, i as f64 - 2.0, 0.0]).collect();
+    b.orientation = (0..n).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
+    for v in [&mut b.velocity, &mut b.acceleration, &mut b.angular_velocity, &mut b.angular_acceleration] {
+        *v = vec![0.0; 3 * n as usize];
+    }
+    b.parent = (0..n as i32).map(|i| i - 1).collect();
+    b.undeformed_position = b.position.clone();
+    b.undeformed_orientation = b.orientation.clone();
+    b
+}
+
+/// A wing of 8 m × 0.2 m, 4 × 80 rings, and 40 wake rows of 0.028 m (one step at 14 m/s).
+fn lattice() -> v1::LiftingSurfaceVorticity {
+    let (rows, cols, wrows) = (4usize, 80usize, 40usize);
+    let grid = |nr: usize, x0: f64, dx: f64| -> Vec<f64> {
+        (0..=nr)
+            .flat_map(|i| (0..=cols).flat_map(move |j| [x0 + i as f64 * dx, -4.0 + 8.0 * j as f64 / cols as f64, 0.0]))
+            .collect()
+    };
+    let gam = |nr: usize| -> Vec<f64> {
+        (0..nr * cols)
+            .map(|k| {
+                let y = -4.0 + 8.0 * ((k % cols) as f64 + 0.5) / cols as f64;
+                0.8 * (1.0 - (y / 4.0).powi(2)).sqrt()
+            })
+            .collect()
+    };
+    v1::LiftingSurfaceVorticity {
+        frame: v1::Frame::Body as i32,
+        surfaces: vec![v1::SurfaceVorticity {
+            name: "wing".into(),
+            rows: rows as u32,
+            cols: cols as u32,
+            vertex: grid(rows, -0.05, 0.05),
+            gamma: gam(rows),
+            wake_rows: wrows as u32,
+            wake_vertex: grid(wrows, 0.15, 0.028),
+            wake_gamma: gam(wrows),
+            core_radius: 0.01,
+        }],
+        freestream: vec![14.0, 0.0, 0.0],
+    }
+}
+
+fn main() {
+    let mut cfg = String::from("substeps = 2\ncore_radius = 0.0195\ntheta = 0.3\ncutoff_x = 0.6\n");
+    for (i, y) in [-2.0, -1.0, 0.0, 1.0, 2.0].iter().enumerate() {
+        cfg += &format!(
+            "[[propellers]]\nname = \"P{i}\"\nnode = {i}\noffset = [-0.2574, 0.0, -0.023]\naxis = [-1.0, 0.0, 0.0]\nrpm = 6000.0\nspin = \"{}\"\ndiameter = 0.2794\nsegments = 4\ngeometry_file = \"g.csv\"\npolar_file = \"p.csv\"\nmass = 0.023\npolar_inertia = 1.4914e-4\n",
+            if *y < 0.0 { "ccw" } else { "cw" }
+        );
+    }
+    let req = v1::ConfigureRequest {
+        model: "ll-vvp".into(),
+        config_toml: cfg,
+        files: vec![
+            v1::CaseFile { path: "g.csv".into(), content: GEOM.as_bytes().to_vec() },
+            v1::CaseFile { path: "p.csv".into(), content: POLAR.as_bytes().to_vec() },
+        ],
+        dt: 2e-3,
+        freestream: vec![14.0, 0.0, 0.0],
+        air_density: 1.225,
+        initial_inputs: Some(v1::Exchange { beam_state: Some(beam()), ..Default::default() }),
+        ..Default::default()
+    };
+    let mut c = Factory.configure(&req).expect("configure");
+    let dt = 2e-3; // structural step; propeller sub-step 1e-3 s = T_P/10 at 6000 RPM
+    let lat = lattice();
+    let mut k = 0u64;
+    let mut last;
+    let mut times = Vec::new();
+    loop {
+        let req = v1::StepRequest {
+            step: k,
+            t: k as f64 * dt,
+            dt,
+            inputs: Some(v1::Exchange { beam_state: Some(beam()), vorticity: Some(lat.clone()), ..Default::default() }),
+            ..Default::default()
+        };
+        let t = Instant::now();
+        let out = c.step(&req).expect("step");
+        let el = t.elapsed().as_secs_f64();
+        let n = out.metrics.iter().find(|m| m.0 == "particles").map_or(0.0, |m| m.1);
+        let nl = out.metrics.iter().find(|m| m.0 == "lattice_particles").map_or(0.0, |m| m.1);
+        if n >= 9_000.0 {
+            times.push(el);
+        }
+        if k % 5 == 0 || times.len() == 1 {
+            println!("step {k:3}: {n:6} particles, {nl:6} lattice particles, {:.1} ms", el * 1e3);
+        }
+        last = n;
+        k += 1;
+        if times.len() >= 5 || k > 200 {
+            break;
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "five X-HALE propellers, ~{last} particles: one structural step (2 sub-steps) median {:.1} ms (goal < 100 ms on 2 cores)",
+        times.get(times.len() / 2).copied().unwrap_or(f64::NAN) * 1e3
+    );
+}
