@@ -26,7 +26,14 @@ fn main() -> anyhow::Result<()> {
         let mut cfg = base.clone();
         cfg.uvlm.wake_rows = rows;
         cfg.uvlm.far_field_ratio = theta;
-        let mut m = UvlmModel::new(&cfg, c.geometry.clone(), c.freestream, c.air_density, c.dt, &text)?;
+        let mut m = UvlmModel::new(
+            &cfg,
+            c.geometry.clone(),
+            c.freestream,
+            c.air_density,
+            c.dt,
+            &text,
+        )?;
         m.initial(&rest, &ext)?;
         // Warm-up step (factorises the time-stepping matrix).
         m.step(&rest, 0.0, c.dt, &ext)?;
@@ -45,9 +52,19 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(best)
     };
-    let panels: usize = base.surfaces.iter().map(|s| s.chordwise_panels * (s.nodes.len() - 1) * s.spanwise_panels).sum();
-    println!("X-HALE lattice: {panels} bound panels, {} surfaces", base.surfaces.len());
-    println!("{:>6} {:>6} {:>14} {:>14} {:>12}", "theta", "rows", "rigid ms/step", "deform ms/step", "wake share");
+    let panels: usize = base
+        .surfaces
+        .iter()
+        .map(|s| s.chordwise_panels * (s.nodes.len() - 1) * s.spanwise_panels)
+        .sum();
+    println!(
+        "X-HALE lattice: {panels} bound panels, {} surfaces",
+        base.surfaces.len()
+    );
+    println!(
+        "{:>6} {:>6} {:>14} {:>14} {:>12}",
+        "theta", "rows", "rigid ms/step", "deform ms/step", "wake share"
+    );
     for theta in [0.0, 0.3] {
         let t1 = time_step(1, theta, false)?;
         for rows in [50usize, 100, 200, 400] {

@@ -75,7 +75,7 @@ fn quats(what: &str, v: &[f64], n: usize, ctx: &str) -> Result<Vec<UnitQuaternio
         }
         let q = Quaternion::new(s[0], s[1], s[2], s[3]);
         let norm = q.norm();
-        if !(norm > 1e-12) {
+        if norm <= 1e-12 {
             return Err(AeroError::BeamState(format!(
                 "{ctx}: beam_state.{what} of node {i} is a zero quaternion"
             )));
@@ -92,7 +92,9 @@ impl BeamMotion {
         let n = bs.node_count as usize;
         let n = if n == 0 { bs.position.len() / 3 } else { n };
         if n == 0 {
-            return Err(AeroError::BeamState(format!("{ctx}: beam_state has no nodes")));
+            return Err(AeroError::BeamState(format!(
+                "{ctx}: beam_state has no nodes"
+            )));
         }
         Ok(BeamMotion {
             position: vec3s("position", &bs.position, n, &ctx, false)?,
@@ -135,7 +137,9 @@ impl BeamGeometry {
             bs.position.len() / 3
         };
         if n == 0 {
-            return Err(AeroError::BeamState(format!("{ctx}: beam_state has no nodes")));
+            return Err(AeroError::BeamState(format!(
+                "{ctx}: beam_state has no nodes"
+            )));
         }
         let (p, q) = if bs.undeformed_position.is_empty() {
             (&bs.position, &bs.orientation)

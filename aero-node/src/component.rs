@@ -31,14 +31,20 @@ impl ComponentFactory for Factory {
         MODELS.to_vec()
     }
 
-    fn configure(&self, req: &v1::ConfigureRequest) -> std::result::Result<Box<dyn Component>, ComponentError> {
+    fn configure(
+        &self,
+        req: &v1::ConfigureRequest,
+    ) -> std::result::Result<Box<dyn Component>, ComponentError> {
         Ok(Box::new(AeroComponent::configure(req)?))
     }
 }
 
 /// A file map built from the configure request's shipped files.
 pub fn file_map(files: &[v1::CaseFile]) -> HashMap<String, Vec<u8>> {
-    files.iter().map(|f| (f.path.clone(), f.content.clone())).collect()
+    files
+        .iter()
+        .map(|f| (f.path.clone(), f.content.clone()))
+        .collect()
 }
 
 /// Look a referenced file up in a file map, as UTF-8 text.
@@ -114,7 +120,13 @@ impl AeroComponent {
         let (model_name, model, uvlm_state) = match req.model.as_str() {
             "strip" => (
                 "strip",
-                Model::Strip(StripModel::new(&cfg, geometry, freestream, req.air_density, &text)?),
+                Model::Strip(StripModel::new(
+                    &cfg,
+                    geometry,
+                    freestream,
+                    req.air_density,
+                    &text,
+                )?),
                 None,
             ),
             "uvlm" => {
@@ -202,7 +214,9 @@ impl AeroComponent {
             }
         };
         if !loads.is_finite() {
-            return Err(AeroError::Numerical(format!("{when}: non-finite aerodynamic loads")));
+            return Err(AeroError::Numerical(format!(
+                "{when}: non-finite aerodynamic loads"
+            )));
         }
         let warnings = self.clamp_warnings(&clamped, &when);
         if let Model::Uvlm(m) = &self.model {
@@ -268,9 +282,13 @@ impl Component for AeroComponent {
     }
 
     fn step(&mut self, req: &v1::StepRequest) -> std::result::Result<StepOutput, ComponentError> {
-        let bs = req.inputs.as_ref().and_then(|e| e.beam_state.as_ref()).ok_or_else(|| {
-            ComponentError::Invalid(format!("step {}: inputs carry no beam_state", req.step))
-        })?;
+        let bs = req
+            .inputs
+            .as_ref()
+            .and_then(|e| e.beam_state.as_ref())
+            .ok_or_else(|| {
+                ComponentError::Invalid(format!("step {}: inputs carry no beam_state", req.step))
+            })?;
         let motion = BeamMotion::from_wire(bs, Some(req.step))?;
         if motion.len() != self.n_nodes {
             return Err(ComponentError::Invalid(format!(
@@ -290,7 +308,12 @@ impl Component for AeroComponent {
             Some(p) => ExternalInduction::from_wire(p, req.step)?,
             None => ExternalInduction::default(),
         };
-        let out = self.evaluate(&motion, req.t - self.t0, Some((req.step, req.dt)), &external)?;
+        let out = self.evaluate(
+            &motion,
+            req.t - self.t0,
+            Some((req.step, req.dt)),
+            &external,
+        )?;
         self.state.last_step = Some(req.step);
         Ok(out)
     }

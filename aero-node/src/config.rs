@@ -230,8 +230,7 @@ pub const DEFAULT_CL_ALPHA: f64 = 2.0 * std::f64::consts::PI;
 impl AeroConfig {
     /// Parse the TOML text of `[nodes.aero.config]`.
     pub fn from_toml(text: &str) -> Result<Self> {
-        let cfg: AeroConfig =
-            toml::from_str(text).map_err(|e| AeroError::Config(e.to_string()))?;
+        let cfg: AeroConfig = toml::from_str(text).map_err(|e| AeroError::Config(e.to_string()))?;
         cfg.validate_basic()?;
         Ok(cfg)
     }
@@ -295,16 +294,23 @@ impl AeroConfig {
             ));
         }
         if !(u.far_field_ratio.is_finite() && (0.0..1.0).contains(&u.far_field_ratio)) {
-            return Err(AeroError::Config("uvlm.far_field_ratio must be in [0, 1)".into()));
+            return Err(AeroError::Config(
+                "uvlm.far_field_ratio must be in [0, 1)".into(),
+            ));
         }
         if !(u.steady_wake_chords.is_finite() && u.steady_wake_chords > 0.0) {
-            return Err(AeroError::Config("uvlm.steady_wake_chords must be > 0".into()));
+            return Err(AeroError::Config(
+                "uvlm.steady_wake_chords must be > 0".into(),
+            ));
         }
         if u.wake_rows == 0 {
-            return Err(AeroError::Config("uvlm.wake_rows must be at least 1".into()));
+            return Err(AeroError::Config(
+                "uvlm.wake_rows must be at least 1".into(),
+            ));
         }
         if let Some(g) = &self.gust {
-            let n = (g.direction[0].powi(2) + g.direction[1].powi(2) + g.direction[2].powi(2)).sqrt();
+            let n =
+                (g.direction[0].powi(2) + g.direction[1].powi(2) + g.direction[2].powi(2)).sqrt();
             if !(n > 0.0 && n.is_finite() && g.amplitude.is_finite() && g.x0.is_finite()) {
                 return Err(AeroError::Config(
                     "gust: amplitude, x0 and a non-zero direction must be finite".into(),
@@ -342,6 +348,10 @@ impl GustConfig {
             }
         };
         let a = self.amplitude * shape / n;
-        [a * self.direction[0], a * self.direction[1], a * self.direction[2]]
+        [
+            a * self.direction[0],
+            a * self.direction[1],
+            a * self.direction[2],
+        ]
     }
 }

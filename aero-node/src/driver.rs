@@ -81,7 +81,10 @@ fn collect_files(v: &toml::Value, dir: &Path, out: &mut HashMap<String, Vec<u8>>
                 if let (true, toml::Value::String(p)) = (k.ends_with("_file"), x) {
                     let path = dir.join(p);
                     let bytes = std::fs::read(&path).map_err(|e| {
-                        AeroError::Config(format!("cannot read `{}` (key `{k}`): {e}", path.display()))
+                        AeroError::Config(format!(
+                            "cannot read `{}` (key `{k}`): {e}",
+                            path.display()
+                        ))
                     })?;
                     out.insert(p.clone(), bytes);
                 } else {
@@ -110,8 +113,9 @@ fn num(t: &toml::Value, path: &[&str]) -> Option<f64> {
 impl DriverCase {
     /// Read a case file for the standalone drivers.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| AeroError::Config(format!("cannot read case `{}`: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            AeroError::Config(format!("cannot read case `{}`: {e}", path.display()))
+        })?;
         let v: toml::Value = toml::from_str(&text)
             .map_err(|e| AeroError::Config(format!("case `{}`: {e}", path.display())))?;
         let aero = v
@@ -130,15 +134,26 @@ impl DriverCase {
         let dir = path.parent().unwrap_or(Path::new("."));
         let mut files = HashMap::new();
         collect_files(cfg, dir, &mut files)?;
-        let env = if v.get("environment").is_some() { "environment" } else { "flow" };
+        let env = if v.get("environment").is_some() {
+            "environment"
+        } else {
+            "flow"
+        };
         let fs = v
             .get(env)
             .and_then(|f| f.get("freestream"))
             .and_then(|a| a.as_array())
-            .ok_or_else(|| AeroError::Config("case has no [environment] freestream = [u, v, w]".into()))?;
-        let fsv: Vec<f64> = fs.iter().filter_map(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64))).collect();
+            .ok_or_else(|| {
+                AeroError::Config("case has no [environment] freestream = [u, v, w]".into())
+            })?;
+        let fsv: Vec<f64> = fs
+            .iter()
+            .filter_map(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
+            .collect();
         if fsv.len() != 3 {
-            return Err(AeroError::Config("[environment] freestream must have 3 numbers".into()));
+            return Err(AeroError::Config(
+                "[environment] freestream must have 3 numbers".into(),
+            ));
         }
         let air_density = num(&v, &[env, "air_density"])
             .ok_or_else(|| AeroError::Config("case has no [environment] air_density".into()))?;
@@ -150,11 +165,20 @@ impl DriverCase {
         };
         let driver: DriverConfig = v
             .get("aero_driver")
-            .ok_or_else(|| AeroError::Config("case has no [aero_driver] table (beam_nodes for the standalone drivers)".into()))?
+            .ok_or_else(|| {
+                AeroError::Config(
+                    "case has no [aero_driver] table (beam_nodes for the standalone drivers)"
+                        .into(),
+                )
+            })?
             .clone()
             .try_into()
             .map_err(|e: toml::de::Error| AeroError::Config(format!("[aero_driver]: {e}")))?;
-        let pts: Vec<Vector3<f64>> = driver.beam_nodes.iter().map(|p| Vector3::new(p[0], p[1], p[2])).collect();
+        let pts: Vec<Vector3<f64>> = driver
+            .beam_nodes
+            .iter()
+            .map(|p| Vector3::new(p[0], p[1], p[2]))
+            .collect();
         Ok(DriverCase {
             model,
             config_toml,

@@ -64,7 +64,14 @@ fn steady(case: &std::path::Path, json: Option<&std::path::Path>) -> anyhow::Res
     let (force, moment, area, cref) = match c.model.as_str() {
         "uvlm" => {
             let dt = if c.dt > 0.0 { c.dt } else { 1e-3 };
-            let mut m = UvlmModel::new(&cfg, c.geometry.clone(), c.freestream, c.air_density, dt, &text)?;
+            let mut m = UvlmModel::new(
+                &cfg,
+                c.geometry.clone(),
+                c.freestream,
+                c.air_density,
+                dt,
+                &text,
+            )?;
             let r = m.steady(&rest)?;
             let (f, mo) = r.loads.resultant(&rest.position, &Vector3::zeros());
             let mut area = 0.0;
@@ -121,31 +128,50 @@ fn steady(case: &std::path::Path, json: Option<&std::path::Path>) -> anyhow::Res
     });
     println!("{}: {} model, S = {area:.4} m², C_L = {cl:.5}, C_D = {cd:.6}, C_m = {cm:.5} (about the origin, c_ref = {cref} m)", case.display(), c.model);
     if let Some(p) = json {
-        std::fs::write(p, serde_json::to_string_pretty(&out)?).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(p, serde_json::to_string_pretty(&out)?)
+            .with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(())
 }
 
 fn unsteady(case: &std::path::Path, out: &std::path::Path) -> anyhow::Result<()> {
     let c = DriverCase::read(case).with_context(|| format!("reading case {}", case.display()))?;
-    anyhow::ensure!(c.dt > 0.0 && c.steps > 0, "{}: [run] needs dt > 0 and steps > 0", case.display());
+    anyhow::ensure!(
+        c.dt > 0.0 && c.steps > 0,
+        "{}: [run] needs dt > 0 and steps > 0",
+        case.display()
+    );
     let req = v1::ConfigureRequest {
         run_id: "driver".into(),
         role: "aero".into(),
         model: c.model.clone(),
         config_toml: c.config_toml.clone(),
-        files: c.files.iter().map(|(p, b)| v1::CaseFile { path: p.clone(), content: b.clone() }).collect(),
+        files: c
+            .files
+            .iter()
+            .map(|(p, b)| v1::CaseFile {
+                path: p.clone(),
+                content: b.clone(),
+            })
+            .collect(),
         t0: 0.0,
         dt: c.dt,
         steps: c.steps,
         gravity: vec![0.0; 3],
         freestream: vec![c.freestream.x, c.freestream.y, c.freestream.z],
         air_density: c.air_density,
-        initial_inputs: Some(v1::Exchange { beam_state: Some(c.geometry.to_wire()), ..Default::default() }),
+        initial_inputs: Some(v1::Exchange {
+            beam_state: Some(c.geometry.to_wire()),
+            ..Default::default()
+        }),
     };
-    let mut comp = Factory.configure(&req).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut comp = Factory
+        .configure(&req)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     comp.initial_outputs().map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut f = std::io::BufWriter::new(std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?);
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?,
+    );
     writeln!(f, "step,t,fx,fy,fz,mx,my,mz")?;
     for k in 0..c.steps {
         let t = k as f64 * c.dt;
@@ -157,7 +183,10 @@ fn unsteady(case: &std::path::Path, out: &std::path::Path) -> anyhow::Result<()>
                 t,
                 dt: c.dt,
                 iteration: 0,
-                inputs: Some(v1::Exchange { beam_state: Some(m.to_wire()), ..Default::default() }),
+                inputs: Some(v1::Exchange {
+                    beam_state: Some(m.to_wire()),
+                    ..Default::default()
+                }),
             })
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         for w in &r.warnings {
@@ -171,8 +200,17 @@ fn unsteady(case: &std::path::Path, out: &std::path::Path) -> anyhow::Result<()>
             fs += fi;
             ms += mi + m.position[l.node[i] as usize].cross(&fi);
         }
-        writeln!(f, "{k},{t},{},{},{},{},{},{}", fs.x, fs.y, fs.z, ms.x, ms.y, ms.z)?;
+        writeln!(
+            f,
+            "{k},{t},{},{},{},{},{},{}",
+            fs.x, fs.y, fs.z, ms.x, ms.y, ms.z
+        )?;
     }
-    println!("{}: {} steps written to {}", case.display(), c.steps, out.display());
+    println!(
+        "{}: {} steps written to {}",
+        case.display(),
+        c.steps,
+        out.display()
+    );
     Ok(())
 }

@@ -27,7 +27,11 @@ impl NodalLoadSet {
 
     /// Resultant force and moment about point `o`, with the nodes at `positions`:
     /// F = Σ f_i, M_o = Σ [m_i + (x_i − o) × f_i].
-    pub fn resultant(&self, positions: &[Vector3<f64>], o: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    pub fn resultant(
+        &self,
+        positions: &[Vector3<f64>],
+        o: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
         let mut f = Vector3::zeros();
         let mut m = Vector3::zeros();
         for i in 0..self.force.len() {

@@ -58,9 +58,7 @@ impl PolarTable {
             .lines()
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        let (hl, header) = lines
-            .next()
-            .ok_or_else(|| err(1, "empty file".into()))?;
+        let (hl, header) = lines.next().ok_or_else(|| err(1, "empty file".into()))?;
         let cols: Vec<String> = header.split(',').map(|c| c.trim().to_lowercase()).collect();
         let find = |name: &str| cols.iter().position(|c| c == name);
         let ia = find("alpha_deg").ok_or_else(|| err(hl + 1, "no `alpha_deg` column".into()))?;

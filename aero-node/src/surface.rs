@@ -33,7 +33,11 @@ pub fn section_frame(tangent: &Vector3<f64>, twist: f64) -> Result<SectionFrame>
     let c = c.normalize();
     let mut e = t;
     let n = c.cross(&e);
-    let flip = if n.z.abs() > 1e-9 { n.z < 0.0 } else { n.y < 0.0 };
+    let flip = if n.z.abs() > 1e-9 {
+        n.z < 0.0
+    } else {
+        n.y < 0.0
+    };
     if flip {
         e = -e;
     }

@@ -35,7 +35,15 @@ fn rigid_wing_lift_per_strip_matches_formula() {
     let cfg = wing_config(&format!(
         "twist_deg = {alpha}\ncl_alpha = {cla}\nalpha0_deg = {a0}\ncd0 = {cd0}"
     ));
-    let req = configure_request("strip", &cfg, &g.to_wire(), [U, 0.0, 0.0], RHO, 0.01, vec![]);
+    let req = configure_request(
+        "strip",
+        &cfg,
+        &g.to_wire(),
+        [U, 0.0, 0.0],
+        RHO,
+        0.01,
+        vec![],
+    );
     let mut comp = Factory.configure(&req).expect("configure");
     let out = comp.initial_outputs().expect("initial outputs");
     let (f, m) = loads_of(&out);
@@ -44,11 +52,22 @@ fn rigid_wing_lift_per_strip_matches_formula() {
     let q = 0.5 * RHO * U * U;
     let l_strip = q * c * b * cla * (alpha - a0).to_radians();
     let d_strip = q * c * b * cd0;
-    println!("strip lift {l_strip:.6} N; node 0 gets {:.6} N, node 5 {:.6} N", f[0].z, f[5].z);
+    println!(
+        "strip lift {l_strip:.6} N; node 0 gets {:.6} N, node 5 {:.6} N",
+        f[0].z, f[5].z
+    );
     for (i, fi) in f.iter().enumerate() {
         let share = if i == 0 || i == 10 { 0.5 } else { 1.0 };
-        assert!((fi.z - share * l_strip).abs() < 1e-12 * l_strip, "node {i} lift {}", fi.z);
-        assert!((fi.x - share * d_strip).abs() < 1e-12 * l_strip, "node {i} drag {}", fi.x);
+        assert!(
+            (fi.z - share * l_strip).abs() < 1e-12 * l_strip,
+            "node {i} lift {}",
+            fi.z
+        );
+        assert!(
+            (fi.x - share * d_strip).abs() < 1e-12 * l_strip,
+            "node {i} drag {}",
+            fi.x
+        );
         assert!(fi.y.abs() < 1e-12 * l_strip);
     }
     // Lift at the quarter chord, elastic axis at 0.4c: nose-up moment about +y of
@@ -58,8 +77,11 @@ fn rigid_wing_lift_per_strip_matches_formula() {
     // Drag acts along x at the quarter chord, which lies on the chord line rotated by α:
     // its lever about the axis adds d·(0.15c·sin α) nose-down... included exactly:
     let arm = 0.15 * c;
-    let exact = 10.0 * (l_strip * arm * alpha.to_radians().cos() + d_strip * arm * alpha.to_radians().sin());
-    println!("total pitching moment {total_my:.6} N·m, expected {exact:.6} (lift-only {expected:.6})");
+    let exact = 10.0
+        * (l_strip * arm * alpha.to_radians().cos() + d_strip * arm * alpha.to_radians().sin());
+    println!(
+        "total pitching moment {total_my:.6} N·m, expected {exact:.6} (lift-only {expected:.6})"
+    );
     assert!((total_my - exact).abs() < 1e-12 * exact.abs());
 }
 
@@ -111,18 +133,24 @@ fn rigid_pitch_of_rotated_frames_changes_alpha() {
     // Local frames with x along the span (as a structural model would have them).
     let q0 = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), PI / 2.0);
     g.orientation = vec![q0; g.position.len()];
-    let cfg = "[[surfaces]]\nname = \"w\"\nnodes = [0, 1, 2, 3, 4]\nchord = 0.25\nelastic_axis = 0.25\n";
+    let cfg =
+        "[[surfaces]]\nname = \"w\"\nnodes = [0, 1, 2, 3, 4]\nchord = 0.25\nelastic_axis = 0.25\n";
     let req = configure_request("strip", cfg, &g.to_wire(), [U, 0.0, 0.0], RHO, 0.01, vec![]);
     let mut comp = Factory.configure(&req).expect("configure");
     let theta = 5f64.to_radians();
     let rot = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), theta);
     let m = rigid_motion(&g, rot, Vector3::zeros(), Vector3::zeros());
-    let out = comp.step(&step_request(0, 0.01, m.to_wire())).expect("step");
+    let out = comp
+        .step(&step_request(0, 0.01, m.to_wire()))
+        .expect("step");
     let (f, _) = loads_of(&out.outputs);
     let total: Vector3<f64> = f.iter().sum();
     // Rotating about y keeps spans along y, so the strip width is still 0.5 m.
     let l = 0.5 * RHO * U * U * 0.25 * 2.0 * 2.0 * PI * theta;
-    println!("lift after 5° rigid pitch: {:.6} N, expected {l:.6}", total.z);
+    println!(
+        "lift after 5° rigid pitch: {:.6} N, expected {l:.6}",
+        total.z
+    );
     assert!((total.z - l).abs() < 1e-12 * l);
 }
 
@@ -138,26 +166,58 @@ fn pitch_rate_and_plunge_terms() {
     let cfg = format!(
         "[[surfaces]]\nname = \"w\"\nnodes = [0, 1, 2, 3, 4]\nchord = {c}\nelastic_axis = {ea}\n"
     );
-    let req = configure_request("strip", &cfg, &g.to_wire(), [U, 0.0, 0.0], RHO, 0.01, vec![]);
+    let req = configure_request(
+        "strip",
+        &cfg,
+        &g.to_wire(),
+        [U, 0.0, 0.0],
+        RHO,
+        0.01,
+        vec![],
+    );
     let mut comp = Factory.configure(&req).expect("configure");
     let cla = 2.0 * PI;
     let span = 4.0;
     // Pitch rate θ̇ = 0.8 rad/s nose up (about +y), no plunge.
     let qdot = 0.8;
-    let mot = rigid_motion(&g, UnitQuaternion::identity(), Vector3::new(0.0, qdot, 0.0), Vector3::zeros());
-    let (f, _) = loads_of(&comp.step(&step_request(0, 0.01, mot.to_wire())).expect("step").outputs);
+    let mot = rigid_motion(
+        &g,
+        UnitQuaternion::identity(),
+        Vector3::new(0.0, qdot, 0.0),
+        Vector3::zeros(),
+    );
+    let (f, _) = loads_of(
+        &comp
+            .step(&step_request(0, 0.01, mot.to_wire()))
+            .expect("step")
+            .outputs,
+    );
     let total: Vector3<f64> = f.iter().sum();
     let w = (0.75 - ea) * c * qdot;
     let alpha = (w / U).atan();
     let l = 0.5 * RHO * (U * U + w * w) * c * span * cla * alpha;
-    println!("pitch rate: |F| = {:.6} N, expected {l:.6} (α = {:.5}°)", total.norm(), alpha.to_degrees());
+    println!(
+        "pitch rate: |F| = {:.6} N, expected {l:.6} (α = {:.5}°)",
+        total.norm(),
+        alpha.to_degrees()
+    );
     assert!((total.norm() - l).abs() < 1e-12 * l);
     // Lift normal to the relative wind: tilted forward by α.
     assert!(total.x < 0.0 && total.z > 0.0);
     assert!((total.x / total.z + alpha.tan()).abs() < 1e-12);
     // Plunge down at 1 m/s: α = atan(1/U).
-    let mot = rigid_motion(&g, UnitQuaternion::identity(), Vector3::zeros(), Vector3::new(0.0, 0.0, -1.0));
-    let (f, _) = loads_of(&comp.step(&step_request(1, 0.01, mot.to_wire())).expect("step").outputs);
+    let mot = rigid_motion(
+        &g,
+        UnitQuaternion::identity(),
+        Vector3::zeros(),
+        Vector3::new(0.0, 0.0, -1.0),
+    );
+    let (f, _) = loads_of(
+        &comp
+            .step(&step_request(1, 0.01, mot.to_wire()))
+            .expect("step")
+            .outputs,
+    );
     let total: Vector3<f64> = f.iter().sum();
     let l = 0.5 * RHO * (U * U + 1.0) * c * span * cla * (1.0 / U).atan();
     println!("plunge: |F| = {:.6} N, expected {l:.6}", total.norm());
@@ -193,7 +253,9 @@ lift = "table"
     let mut comp = Factory.configure(&req).expect("configure");
     let mut total_warnings = vec![];
     for k in 0..4 {
-        let out = comp.step(&step_request(k, 0.01, g.to_wire())).expect("step");
+        let out = comp
+            .step(&step_request(k, 0.01, g.to_wire()))
+            .expect("step");
         println!("step {k}: {:?}", out.warnings);
         total_warnings.push(out.warnings.len());
         let (f, _) = loads_of(&out.outputs);
@@ -219,33 +281,90 @@ fn bad_input_is_refused_with_location() {
     let mut comp = Factory.configure(&req).expect("configure");
     let mut bad = g.to_wire();
     bad.position[3 * 2 + 2] = f64::NAN;
-    let e = comp.step(&step_request(3, 0.01, bad)).err().expect("NaN refused").to_string();
+    let e = comp
+        .step(&step_request(3, 0.01, bad))
+        .err()
+        .expect("NaN refused")
+        .to_string();
     println!("{e}");
     assert!(e.contains("step 3") && e.contains("node 2"), "{e}");
     let mut bad = g.to_wire();
     bad.angular_velocity[3 * 4] = f64::INFINITY;
-    let e = comp.step(&step_request(7, 0.01, bad)).err().expect("inf refused").to_string();
+    let e = comp
+        .step(&step_request(7, 0.01, bad))
+        .err()
+        .expect("inf refused")
+        .to_string();
     assert!(e.contains("step 7") && e.contains("node 4"), "{e}");
 
     let missing = "[[surfaces]]\nname = \"w\"\nnodes = [0, 1, 9]\nchord = 0.2\n";
-    let req = configure_request("strip", missing, &g.to_wire(), [U, 0.0, 0.0], RHO, 0.01, vec![]);
-    let e = Factory.configure(&req).err().expect("missing node").to_string();
+    let req = configure_request(
+        "strip",
+        missing,
+        &g.to_wire(),
+        [U, 0.0, 0.0],
+        RHO,
+        0.01,
+        vec![],
+    );
+    let e = Factory
+        .configure(&req)
+        .err()
+        .expect("missing node")
+        .to_string();
     println!("{e}");
     assert!(e.contains("nodes[2] = 9") && e.contains("`w`"), "{e}");
 
     let zero = "[[surfaces]]\nname = \"w\"\nnodes = [0, 1]\nchord = 0.2\nchordwise_panels = 0\n";
-    let req = configure_request("strip", zero, &g.to_wire(), [U, 0.0, 0.0], RHO, 0.01, vec![]);
-    let e = Factory.configure(&req).err().expect("zero panels").to_string();
+    let req = configure_request(
+        "strip",
+        zero,
+        &g.to_wire(),
+        [U, 0.0, 0.0],
+        RHO,
+        0.01,
+        vec![],
+    );
+    let e = Factory
+        .configure(&req)
+        .err()
+        .expect("zero panels")
+        .to_string();
     assert!(e.contains("chordwise_panels"), "{e}");
 
     let unknown = "[[surfaces]]\nname = \"w\"\nnodes = [0, 1]\nchord = 0.2\nchrod = 1\n";
-    let req = configure_request("strip", unknown, &g.to_wire(), [U, 0.0, 0.0], RHO, 0.01, vec![]);
-    let e = Factory.configure(&req).err().expect("unknown key").to_string();
+    let req = configure_request(
+        "strip",
+        unknown,
+        &g.to_wire(),
+        [U, 0.0, 0.0],
+        RHO,
+        0.01,
+        vec![],
+    );
+    let e = Factory
+        .configure(&req)
+        .err()
+        .expect("unknown key")
+        .to_string();
     assert!(e.contains("chrod"), "{e}");
 
-    let nofile = "[[surfaces]]\nname = \"w\"\nnodes = [0, 1]\nchord = 0.2\npolar_file = \"p.csv\"\n";
-    let req = configure_request("strip", nofile, &g.to_wire(), [U, 0.0, 0.0], RHO, 0.01, vec![]);
-    let e = Factory.configure(&req).err().expect("file not shipped").to_string();
+    let nofile =
+        "[[surfaces]]\nname = \"w\"\nnodes = [0, 1]\nchord = 0.2\npolar_file = \"p.csv\"\n";
+    let req = configure_request(
+        "strip",
+        nofile,
+        &g.to_wire(),
+        [U, 0.0, 0.0],
+        RHO,
+        0.01,
+        vec![],
+    );
+    let e = Factory
+        .configure(&req)
+        .err()
+        .expect("file not shipped")
+        .to_string();
     assert!(e.contains("p.csv"), "{e}");
 }
 
@@ -261,8 +380,10 @@ fn lumped_loads_preserve_resultant() {
         "[[surfaces]]\nname = \"w\"\nnodes = [0,1,2,3,4,5,6]\nchord = [0.3,0.3,0.28,0.26,0.24,0.22,0.2]\nelastic_axis = 0.45\ntwist_deg = 2.0\ncm0 = -0.05\ncd0 = 0.01\n",
     )
     .expect("config");
-    let model = StripModel::new(&cfg, g.clone(), Vector3::new(U, 0.0, 2.0), RHO, &|_| unreachable_file())
-        .expect("model");
+    let model = StripModel::new(&cfg, g.clone(), Vector3::new(U, 0.0, 2.0), RHO, &|_| {
+        unreachable_file()
+    })
+    .expect("model");
     // Bend up (quadratic) and twist nose-up linearly along the span.
     let mut m = aero_node::beam::BeamMotion::at_rest(&g);
     for i in 0..=6 {
@@ -303,8 +424,13 @@ fn save_restore_is_bit_exact() {
     let mut comp = Factory.configure(&req).expect("configure");
     let motion = |k: u64| {
         let th = 0.03 * k as f64;
-        rigid_motion(&g, UnitQuaternion::from_axis_angle(&Vector3::y_axis(), th), Vector3::new(0.0, 0.3, 0.0), Vector3::zeros())
-            .to_wire()
+        rigid_motion(
+            &g,
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), th),
+            Vector3::new(0.0, 0.3, 0.0),
+            Vector3::zeros(),
+        )
+        .to_wire()
     };
     for k in 0..2 {
         comp.step(&step_request(k, 0.01, motion(k))).expect("step");
@@ -321,10 +447,17 @@ fn save_restore_is_bit_exact() {
     let first = run(&mut comp);
     comp.restore_state(&saved).expect("restore");
     let second = run(&mut comp);
-    assert!(first.iter().any(|(_, w)| *w > 0), "the run should clamp once (α reaches 6°)");
+    assert!(
+        first.iter().any(|(_, w)| *w > 0),
+        "the run should clamp once (α reaches 6°)"
+    );
     for (a, b) in first.iter().zip(&second) {
         assert_eq!(a.1, b.1);
-        assert!(a.0.iter().zip(&b.0).all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert!(a
+            .0
+            .iter()
+            .zip(&b.0)
+            .all(|(x, y)| x.to_bits() == y.to_bits()));
     }
 }
 
@@ -335,11 +468,18 @@ fn save_restore_is_bit_exact() {
 /// α0 within 1° of −4°.
 #[test]
 fn naca4412_polar_fit() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../cases/polars/naca4412_re1.5e6.csv"))
-        .expect("reference polar");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../cases/polars/naca4412_re1.5e6.csv"
+    ))
+    .expect("reference polar");
     let t = aero_node::polar::PolarTable::parse_csv("naca4412", &text).expect("parse");
     let (cla, a0) = t.linear_fit("naca4412").expect("fit");
-    println!("NACA 4412: c_lα = {cla:.4}/rad ({:.3} of 2π), α0 = {:.3}°", cla / (2.0 * PI), a0.to_degrees());
+    println!(
+        "NACA 4412: c_lα = {cla:.4}/rad ({:.3} of 2π), α0 = {:.3}°",
+        cla / (2.0 * PI),
+        a0.to_degrees()
+    );
     assert!((cla / (2.0 * PI) - 1.0).abs() < 0.15);
     assert!((a0.to_degrees() + 4.0).abs() < 1.0);
 }

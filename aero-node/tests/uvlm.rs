@@ -63,7 +63,11 @@ fn high_aspect_ratio_lift_slope() {
     let r = m.steady(&BeamMotion::at_rest(&g)).expect("steady");
     let (l, _) = lift_drag(&r, &u);
     let cla = l / (0.5 * RHO * 100.0 * ar * c * c) / alpha;
-    println!("AR 1e4: C_Lα = {cla:.5}/rad, 2π = {:.5}, error {:.3} %", 2.0 * PI, 100.0 * (cla / (2.0 * PI) - 1.0));
+    println!(
+        "AR 1e4: C_Lα = {cla:.5}/rad, 2π = {:.5}, error {:.3} %",
+        2.0 * PI,
+        100.0 * (cla / (2.0 * PI) - 1.0)
+    );
     assert!((cla / (2.0 * PI) - 1.0).abs() < 0.01);
 }
 
@@ -163,7 +167,11 @@ fn wagner_impulsive_start() {
             let err = ratio / wagner(s) - 1.0;
             worst = worst.max(err.abs());
             if k % 16 == 15 {
-                println!("s = {s:5.2}: C_L/2πα = {ratio:.4}, Wagner {:.4} ({:+.2} %)", wagner(s), 100.0 * err);
+                println!(
+                    "s = {s:5.2}: C_L/2πα = {ratio:.4}, Wagner {:.4} ({:+.2} %)",
+                    wagner(s),
+                    100.0 * err
+                );
             }
         }
     }
@@ -174,7 +182,16 @@ fn wagner_impulsive_start() {
 /// Theodorsen lift per unit span for z = z0·sin ωt (up) and α = α0·sin ωt (nose up) about the
 /// axis at a semichords aft of mid-chord (Theodorsen 1935; Bisplinghoff et al. eq. 5-311):
 ///   L = πρb²(ḧ + Uα̇ − baα̈) + 2πρUbC(k)[ḣ + Uα + b(½ − a)α̇],  h = −z (down positive).
-fn theodorsen_lift(rho: f64, u: f64, b: f64, a: f64, omega: f64, z0: f64, a0: f64, ck: (f64, f64)) -> (f64, f64) {
+fn theodorsen_lift(
+    rho: f64,
+    u: f64,
+    b: f64,
+    a: f64,
+    omega: f64,
+    z0: f64,
+    a0: f64,
+    ck: (f64, f64),
+) -> (f64, f64) {
     // Complex arithmetic on (re, im).
     let mul = |x: (f64, f64), y: (f64, f64)| (x.0 * y.0 - x.1 * y.1, x.0 * y.1 + x.1 * y.0);
     let iw = (0.0, omega);
@@ -189,18 +206,30 @@ fn theodorsen_lift(rho: f64, u: f64, b: f64, a: f64, omega: f64, z0: f64, a0: f6
         PI * rho * b * b * (hdd.0 + u * ad.0 - b * a * add.0),
         PI * rho * b * b * (hdd.1 + u * ad.1 - b * a * add.1),
     );
-    let q = (hd.0 + u * al.0 + b * (0.5 - a) * ad.0, hd.1 + u * al.1 + b * (0.5 - a) * ad.1);
+    let q = (
+        hd.0 + u * al.0 + b * (0.5 - a) * ad.0,
+        hd.1 + u * al.1 + b * (0.5 - a) * ad.1,
+    );
     let circ = mul(ck, q);
-    (nc.0 + 2.0 * PI * rho * u * b * circ.0, nc.1 + 2.0 * PI * rho * u * b * circ.1)
+    (
+        nc.0 + 2.0 * PI * rho * u * b * circ.0,
+        nc.1 + 2.0 * PI * rho * u * b * circ.1,
+    )
 }
 
 /// C(k) from the reference table.
 /// ref: shared/reference/benchmarks.md §6 (benchmarks/theodorsen_C.csv).
 fn theodorsen_c(k: f64) -> (f64, f64) {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/theodorsen_C.csv"))
-        .expect("theodorsen table");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/theodorsen_C.csv"
+    ))
+    .expect("theodorsen table");
     for line in text.lines().skip(1) {
-        let f: Vec<f64> = line.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+        let f: Vec<f64> = line
+            .split(',')
+            .filter_map(|x| x.trim().parse().ok())
+            .collect();
         if f.len() >= 3 && (f[0] - k).abs() < 1e-9 {
             return (f[1], f[2]);
         }
@@ -236,7 +265,11 @@ fn harmonic(k_red: f64, plunge: bool) -> ((f64, f64), (f64, f64)) {
     let mut m = model(&cfg, &g, u, dt);
     let ext = ExternalInduction::default();
     m.initial(&BeamMotion::at_rest(&g), &ext).expect("initial");
-    let (z0, a0) = if plunge { (0.01 * c, 0.0) } else { (0.0, 1f64.to_radians()) };
+    let (z0, a0) = if plunge {
+        (0.01 * c, 0.0)
+    } else {
+        (0.0, 1f64.to_radians())
+    };
     let mut hist = vec![];
     for k in 0..steps {
         let t = k as f64 * dt;
@@ -271,7 +304,16 @@ fn harmonic(k_red: f64, plunge: bool) -> ((f64, f64), (f64, f64)) {
     let x = a.lu().solve(&Vector3::new(ls, lc, l1)).expect("fit");
     // L = Re(L̂ e^{iωt}) = Re(L̂)cos − Im(L̂) sin → L̂ = B − iA.
     let sim = (x[1], -x[0]);
-    let th = theodorsen_lift(RHO, uinf, b, 2.0 * ea - 1.0, omega, z0, a0, theodorsen_c(k_red));
+    let th = theodorsen_lift(
+        RHO,
+        uinf,
+        b,
+        2.0 * ea - 1.0,
+        omega,
+        z0,
+        a0,
+        theodorsen_c(k_red),
+    );
     let polar = |z: (f64, f64)| ((z.0 * z.0 + z.1 * z.1).sqrt(), z.1.atan2(z.0).to_degrees());
     (polar(sim), polar(th))
 }
@@ -352,7 +394,11 @@ fn kussner_sharp_edged_gust() {
             let err = ratio / kussner(s) - 1.0;
             worst = worst.max(err.abs());
             if k % 16 == 0 {
-                println!("s = {s:5.2}: C_L/(2π w/U) = {ratio:.4}, Küssner {:.4} ({:+.2} %)", kussner(s), 100.0 * err);
+                println!(
+                    "s = {s:5.2}: C_L/(2π w/U) = {ratio:.4}, Küssner {:.4} ({:+.2} %)",
+                    kussner(s),
+                    100.0 * err
+                );
             }
         }
     }

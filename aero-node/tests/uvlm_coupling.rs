@@ -18,7 +18,10 @@ use schemas::component::ComponentFactory;
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
     fn v(&mut self) -> Vector3<f64> {
@@ -43,7 +46,8 @@ fn load_transfer_preserves_virtual_work_force_and_moment() {
         "[[surfaces]]\nname = \"w\"\nnodes = [0,1,2,3,4,5]\nchord = 0.3\nelastic_axis = 0.35\ntwist_deg = 3.0\nchordwise_panels = 4\nspanwise_panels = 3\n",
     )
     .expect("config");
-    let surf = aero_node::surface::Surface::resolve(&cfg.surfaces[0], &g, &|_| unreachable!()).expect("surface");
+    let surf = aero_node::surface::Surface::resolve(&cfg.surfaces[0], &g, &|_| unreachable!())
+        .expect("surface");
     let lat = SurfaceLattice::build(&surf, &g);
     let mut rng = Lcg(7);
     // A deformed state.
@@ -61,25 +65,46 @@ fn load_transfer_preserves_virtual_work_force_and_moment() {
         let x = st.station_point[j] * (1.0 - v) + st.station_point[j + 1] * v;
         let c = st.station_chord[j] * (1.0 - v) + st.station_chord[j + 1] * v;
         let p = x + c * (0.3 * rng.next()) + rng.v() * 0.01;
-        loads.push(PointLoad { surface: 0, station: s, point: p, force: rng.v() * 10.0 });
+        loads.push(PointLoad {
+            surface: 0,
+            station: s,
+            point: p,
+            force: rng.v() * 10.0,
+        });
     }
     let nodal = to_nodes(&loads, &[lat], &[st], g.position.len());
     let o = Vector3::new(0.3, -1.0, 0.2);
     let (fn_, mn) = nodal.resultant(&mo.position, &o);
     let fp: Vector3<f64> = loads.iter().map(|l| l.force).sum();
     let mp: Vector3<f64> = loads.iter().map(|l| (l.point - o).cross(&l.force)).sum();
-    println!("force error {:.2e}, moment error {:.2e}", (fn_ - fp).norm() / fp.norm(), (mn - mp).norm() / mp.norm());
+    println!(
+        "force error {:.2e}, moment error {:.2e}",
+        (fn_ - fp).norm() / fp.norm(),
+        (mn - mp).norm() / mp.norm()
+    );
     assert!((fn_ - fp).norm() < 1e-10 * fp.norm());
     assert!((mn - mp).norm() < 1e-10 * mp.norm());
     for trial in 0..10 {
         let du = rng.v();
         let dth = rng.v();
-        let w_panel: f64 = loads.iter().map(|l| l.force.dot(&(du + dth.cross(&(l.point - o))))).sum();
-        let w_nodes: f64 = (0..mo.len())
-            .map(|i| nodal.force[i].dot(&(du + dth.cross(&(mo.position[i] - o)))) + nodal.moment[i].dot(&dth))
+        let w_panel: f64 = loads
+            .iter()
+            .map(|l| l.force.dot(&(du + dth.cross(&(l.point - o)))))
             .sum();
-        let scale: f64 = loads.iter().map(|l| l.force.norm() * (du.norm() + dth.norm() * (l.point - o).norm())).sum();
-        println!("trial {trial}: δW panels {w_panel:.9}, nodes {w_nodes:.9}, rel. diff {:.2e}", (w_panel - w_nodes).abs() / scale);
+        let w_nodes: f64 = (0..mo.len())
+            .map(|i| {
+                nodal.force[i].dot(&(du + dth.cross(&(mo.position[i] - o))))
+                    + nodal.moment[i].dot(&dth)
+            })
+            .sum();
+        let scale: f64 = loads
+            .iter()
+            .map(|l| l.force.norm() * (du.norm() + dth.norm() * (l.point - o).norm()))
+            .sum();
+        println!(
+            "trial {trial}: δW panels {w_panel:.9}, nodes {w_nodes:.9}, rel. diff {:.2e}",
+            (w_panel - w_nodes).abs() / scale
+        );
         assert!((w_panel - w_nodes).abs() < 1e-10 * scale);
     }
 }
@@ -101,7 +126,7 @@ fn dipole_far_field_and_tree_code() {
     assert!(err < 1e-2);
     // A wake of 200 × 20 rings with varying circulation.
     let te: Vec<Vector3<f64>> = (0..=20).map(|j| v(1.0, -5.0 + 0.5 * j as f64)).collect();
-    let mut w = SurfaceWake::straight(&te, &Vector3::new(0.1, 0.0, 0.0), 200, &vec![1.0; 20]);
+    let mut w = SurfaceWake::straight(&te, &Vector3::new(0.1, 0.0, 0.0), 200, &[1.0; 20]);
     for (k, g) in w.gamma.iter_mut().enumerate() {
         *g = 1.0 + 0.3 * ((k % 20) as f64 * 0.3).sin() + 0.2 * ((k / 20) as f64 * 0.05).cos();
     }
@@ -125,12 +150,26 @@ fn uvlm_case() -> (aero_node::beam::BeamGeometry, String) {
 fn uvlm_save_restore_is_bit_exact() {
     let (g, cfg) = uvlm_case();
     let dt = 0.5 / (4.0 * 10.0);
-    let req = configure_request("uvlm", &cfg, &g.to_wire(), [10.0, 0.0, 0.0], 1.225, dt, vec![]);
+    let req = configure_request(
+        "uvlm",
+        &cfg,
+        &g.to_wire(),
+        [10.0, 0.0, 0.0],
+        1.225,
+        dt,
+        vec![],
+    );
     let mut comp = Factory.configure(&req).expect("configure");
     comp.initial_outputs().expect("initial");
     let motion = |k: u64| {
         let th = 0.02 * (k as f64 * 0.7).sin();
-        rigid_motion(&g, UnitQuaternion::from_axis_angle(&Vector3::y_axis(), th), Vector3::new(0.0, 0.014 * (k as f64 * 0.7).cos() / dt, 0.0), Vector3::zeros()).to_wire()
+        rigid_motion(
+            &g,
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), th),
+            Vector3::new(0.0, 0.014 * (k as f64 * 0.7).cos() / dt, 0.0),
+            Vector3::zeros(),
+        )
+        .to_wire()
     };
     for k in 0..5 {
         comp.step(&step_request(k, dt, motion(k))).expect("step");
@@ -141,7 +180,10 @@ fn uvlm_save_restore_is_bit_exact() {
             .map(|k| {
                 let o = c.step(&step_request(k, dt, motion(k))).expect("step");
                 let v = o.outputs.vorticity.expect("vorticity");
-                (o.outputs.loads[0].force.clone(), v.surfaces[0].wake_gamma.clone())
+                (
+                    o.outputs.loads[0].force.clone(),
+                    v.surfaces[0].wake_gamma.clone(),
+                )
             })
             .collect::<Vec<_>>()
     };
@@ -162,20 +204,56 @@ fn uvlm_save_restore_is_bit_exact() {
 #[test]
 fn uvlm_bad_input() {
     let (g, cfg) = uvlm_case();
-    let req = configure_request("uvlm", &cfg, &g.to_wire(), [10.0, 0.0, 0.0], 1.225, 0.01, vec![]);
+    let req = configure_request(
+        "uvlm",
+        &cfg,
+        &g.to_wire(),
+        [10.0, 0.0, 0.0],
+        1.225,
+        0.01,
+        vec![],
+    );
     let mut comp = Factory.configure(&req).expect("configure");
     let mut bad = g.to_wire();
     bad.orientation[4 * 3 + 1] = f64::NAN;
-    let e = comp.step(&step_request(2, 0.01, bad)).err().expect("refused").to_string();
+    let e = comp
+        .step(&step_request(2, 0.01, bad))
+        .err()
+        .expect("refused")
+        .to_string();
     println!("{e}");
     assert!(e.contains("step 2") && e.contains("node 3"), "{e}");
     let zero = cfg.replace("spanwise_panels = 2", "spanwise_panels = 0");
-    let req = configure_request("uvlm", &zero, &g.to_wire(), [10.0, 0.0, 0.0], 1.225, 0.01, vec![]);
-    let e = Factory.configure(&req).err().expect("zero panels").to_string();
+    let req = configure_request(
+        "uvlm",
+        &zero,
+        &g.to_wire(),
+        [10.0, 0.0, 0.0],
+        1.225,
+        0.01,
+        vec![],
+    );
+    let e = Factory
+        .configure(&req)
+        .err()
+        .expect("zero panels")
+        .to_string();
     assert!(e.contains("spanwise_panels"), "{e}");
     let missing = cfg.replace("nodes = [0,1,2,3,4]", "nodes = [0,1,2,3,4,12]");
-    let req = configure_request("uvlm", &missing, &g.to_wire(), [10.0, 0.0, 0.0], 1.225, 0.01, vec![]);
-    let e = Factory.configure(&req).err().expect("missing node").to_string();
+    let req = configure_request(
+        "uvlm",
+        &missing,
+        &g.to_wire(),
+        [10.0, 0.0, 0.0],
+        1.225,
+        0.01,
+        vec![],
+    );
+    let e = Factory
+        .configure(&req)
+        .err()
+        .expect("missing node")
+        .to_string();
     assert!(e.contains("nodes[5] = 12"), "{e}");
 }
 
@@ -188,7 +266,15 @@ fn steady_start_stays_steady_and_reuses_lu() {
     let (g, cfg) = uvlm_case();
     let cfg = AeroConfig::from_toml(&cfg).expect("config");
     let dt = 0.5 / 40.0;
-    let mut m = UvlmModel::new(&cfg, g.clone(), Vector3::new(10.0, 0.0, 0.0), 1.225, dt, &|_| unreachable!()).expect("model");
+    let mut m = UvlmModel::new(
+        &cfg,
+        g.clone(),
+        Vector3::new(10.0, 0.0, 0.0),
+        1.225,
+        dt,
+        &|_| unreachable!(),
+    )
+    .expect("model");
     let rest = BeamMotion::at_rest(&g);
     let ext = Default::default();
     let r0 = m.initial(&rest, &ext).expect("initial");
@@ -199,7 +285,16 @@ fn steady_start_stays_steady_and_reuses_lu() {
         assert!(d < 1e-9, "step {k}: drift {d:.2e}");
         last = Some(r);
     }
-    let fac = last.expect("steps").metrics.iter().find(|(k, _)| k == "uvlm_factorisations").map(|x| x.1).expect("metric");
+    let fac = last
+        .expect("steps")
+        .metrics
+        .iter()
+        .find(|(k, _)| k == "uvlm_factorisations")
+        .map(|x| x.1)
+        .expect("metric");
     println!("lift {:.6} N, factorisations {fac}", r0.total_force.z);
-    assert_eq!(fac, 2.0, "one for the steady start, one for the time stepping");
+    assert_eq!(
+        fac, 2.0,
+        "one for the steady start, one for the time stepping"
+    );
 }

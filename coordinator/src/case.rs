@@ -95,6 +95,16 @@ pub enum Scheme {
     Jacobi,
 }
 
+impl Scheme {
+    /// The name used in case files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scheme::GaussSeidel => "gauss-seidel",
+            Scheme::Jacobi => "jacobi",
+        }
+    }
+}
+
 /// `[environment]`: what every node shares.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -47,25 +47,31 @@ pub struct IdentifyArgs {
     /// End of the window, s.
     #[arg(long)]
     pub end: Option<f64>,
-    /// Input channels (comma-separated names).
+    /// Input channels (comma-separated names). Recording: `perturbation.n32.fz`-style load components
+    /// (`<source>.n<node>.fx|fy|fz|mx|my|mz`; default: the perturbation components that are ever
+    /// non-zero). CSV: column names (required).
     #[arg(long, value_delimiter = ',')]
     pub inputs: Option<Vec<String>>,
-    /// Output channels (comma-separated names; default: every non-input column).
+    /// Output channels (comma-separated names). Recording: nodal displacements `n<node>.x|y|z`
+    /// (default: every node). CSV: column names (default: every non-input column).
     #[arg(long, value_delimiter = ',')]
     pub outputs: Option<Vec<String>>,
-    /// Number of POD modes kept.
+    /// Number of POD modes kept (POD about the window's first snapshot). Without --pod or --energy, a
+    /// recording keeps 99 % of the energy and CSV outputs go to N4SID as they are.
     #[arg(long, conflicts_with = "energy")]
     pub pod: Option<usize>,
     /// Keep the POD modes that hold this fraction of the energy (e.g. 0.999).
     #[arg(long)]
     pub energy: Option<f64>,
-    /// Model order.
+    /// Model order (default 18); the modes are the physical poles with the largest columns of C·E,
+    /// as many as the identified outputs (POD modes).
     #[arg(long, conflicts_with = "orders")]
     pub order: Option<usize>,
-    /// Orders of a stabilisation diagram, e.g. 2..40.
+    /// Orders of a stabilisation diagram, e.g. 2..40; the modes are those stable at 5 or more orders.
     #[arg(long)]
     pub orders: Option<String>,
-    /// Block-Hankel horizon (block rows).
+    /// Block-Hankel horizon (block rows; default max(⌈2n/l⌉, ⌈n/l⌉ + 1) for the largest order n and
+    /// l identified outputs).
     #[arg(long)]
     pub horizon: Option<usize>,
     /// Reference modes: the JSON of `structure-node modal`.
@@ -716,5 +722,42 @@ mod tests {
         assert_eq!(nodal_index("n17.z"), Some(53));
         assert_eq!(nodal_index("n17.w"), None);
         assert_eq!(nodal_index("q1"), None);
+    }
+
+    /// The strain-based model's modal JSON (no `nodes`, `displacement` per mode) is read like the linear
+    /// one, the shapes are picked for the named outputs, and a node-count mismatch or a non-nodal
+    /// output is an error naming it.
+    #[test]
+    fn strain_based_reference_is_read_and_subset() {
+        let dir =
+            std::env::temp_dir().join(format!("slipstream-identify-ref-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("strain.json");
+        std::fs::write(
+            &p,
+            r#"{"model":"strain-based","about":"undeformed","normalisation":"mass","modes":[
+                {"frequency_hz":2.0,"omega_rad_s":12.566,"type":"bending","energy":[0,0,1,0],
+                 "displacement":[[0,0,0],[0.1,0.2,0.3]],"rotation":[[0,0,0],[0,0,0]]}]}"#,
+        )
+        .unwrap();
+        let names = vec!["n1.z".to_string(), "n1.x".to_string()];
+        let r = load_reference(&p, Some(2), &names).unwrap();
+        assert_eq!(r.frequencies_hz, vec![2.0]);
+        assert_eq!(r.shapes[0], vec![0.3, 0.1]);
+        let r = load_reference(&p, None, &names).unwrap();
+        assert_eq!(r.shapes[0], vec![0.3, 0.1]);
+        let e = format!("{:#}", load_reference(&p, Some(3), &names).unwrap_err());
+        assert!(e.contains("for 2 nodes") && e.contains("3 nodes"), "{e}");
+        let e = format!(
+            "{:#}",
+            load_reference(&p, Some(2), &["q1".into()]).unwrap_err()
+        );
+        assert!(e.contains("`q1` is not a nodal displacement"), "{e}");
+        let e = format!(
+            "{:#}",
+            load_reference(&p, Some(2), &["n2.x".into()]).unwrap_err()
+        );
+        assert!(e.contains("`n2.x`"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -607,7 +607,7 @@ impl Run<'_> {
         meta.insert("coordinator_host".into(), runtime::serve::hostname());
         meta.insert(
             "scheme".into(),
-            format!("{:?}", self.case.case.run.scheme).to_lowercase(),
+            self.case.case.run.scheme.name().to_string(),
         );
         meta.insert("dt".into(), format!("{:e}", self.case.case.run.dt));
         meta.insert("t0".into(), format!("{:e}", self.case.case.run.t0));
@@ -631,12 +631,12 @@ impl Run<'_> {
             .unwrap_or_else(|| "case.toml".into());
         self.recorder
             .attach(&case_name, "application/toml", self.case.text.as_bytes())?;
-        for role in self.roles() {
-            for (path, data) in self.case.referenced_files(role)? {
+        for (role, files) in &self.files {
+            for (path, data) in files {
                 self.recorder.attach(
                     &format!("{role}/{path}"),
                     "application/octet-stream",
-                    &data,
+                    data,
                 )?;
             }
         }
@@ -800,7 +800,7 @@ impl Run<'_> {
             v1::Status::Discard => bail!(
                 "the {role} node discarded step {k} (t = {} s) and the {} scheme cannot retry it: {}",
                 req.t,
-                format!("{:?}", self.case.case.run.scheme).to_lowercase(),
+                self.case.case.run.scheme.name().to_string(),
                 reply.message
             ),
             _ => bail!("the {role} node failed at step {k} (t = {} s): {}", req.t, reply.message),

@@ -11,6 +11,9 @@ use std::path::Path;
 
 const SIZE: (u32, u32) = (900, 600);
 
+/// A legend entry of the root locus: label, colour and which verdicts it draws.
+type PoleGroup = (&'static str, RGBColor, fn(PoleStatus) -> bool);
+
 fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> anyhow::Error + '_ {
     move |e| anyhow!("drawing {}: {e}", path.display())
 }
@@ -162,9 +165,17 @@ pub fn root_locus(path: &Path, poles: &[Pole], modes: &[Mode]) -> Result<()> {
             .filter(|x| x.abs() < 1e6),
         0.1,
     );
+    let drawn = poles
+        .iter()
+        .filter(|p| p.continuous.0.is_finite() && p.continuous.1.is_finite())
+        .count();
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!("Root locus: {} poles of the identified model", poles.len()),
+            format!(
+                "Root locus: {} of the {} poles of the identified model (λ_d = 0 has no λ_c)",
+                drawn,
+                poles.len()
+            ),
             ("sans-serif", 20),
         )
         .margin(15)
@@ -184,9 +195,23 @@ pub fn root_locus(path: &Path, poles: &[Pole], modes: &[Mode]) -> Result<()> {
             BLACK.stroke_width(1),
         ))
         .map_err(&e)?;
-    let groups: [(&str, RGBColor, fn(PoleStatus) -> bool); 3] = [
+    // The Im < 0 member of a pair is drawn with its partner's verdict.
+    let verdict = |p: &Pole| -> PoleStatus {
+        if p.status != PoleStatus::Conjugate {
+            return p.status;
+        }
+        poles
+            .iter()
+            .filter(|q| q.status != PoleStatus::Conjugate)
+            .min_by(|a, b| {
+                let d = |q: &Pole| (q.discrete.0 - p.discrete.0).hypot(q.discrete.1 + p.discrete.1);
+                d(a).total_cmp(&d(b))
+            })
+            .map_or(PoleStatus::Physical, |q| q.status)
+    };
+    let groups: [PoleGroup; 3] = [
         ("physical", RGBColor(20, 60, 200), |s| {
-            matches!(s, PoleStatus::Physical | PoleStatus::Conjugate)
+            s == PoleStatus::Physical
         }),
         ("unpaired (real)", RGBColor(120, 120, 120), |s| {
             s == PoleStatus::Unpaired
@@ -198,7 +223,7 @@ pub fn root_locus(path: &Path, poles: &[Pole], modes: &[Mode]) -> Result<()> {
     for (label, colour, keep) in groups {
         let pts: Vec<(f64, f64)> = poles
             .iter()
-            .filter(|p| keep(p.status))
+            .filter(|p| keep(verdict(p)))
             .map(|p| (p.continuous.0, p.continuous.1 / two_pi))
             .filter(|(x, y)| x.is_finite() && y.is_finite())
             .collect();
@@ -228,6 +253,7 @@ pub fn root_locus(path: &Path, poles: &[Pole], modes: &[Mode]) -> Result<()> {
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
+        .position(SeriesLabelPosition::MiddleLeft)
         .draw()
         .map_err(&e)?;
     root.present().map_err(&e)?;
@@ -345,7 +371,10 @@ pub fn fits(
         let yhat = simulated.get(a).map(Vec::as_slice).unwrap_or(&[]);
         let n = y.len();
         let t1 = t0 + dt * n.saturating_sub(1) as f64;
-        let (ylo, yhi) = range(y.iter().chain(yhat).copied(), 0.08);
+        // The axis follows the data; a diverging model (a slightly unstable spurious pole) is clipped
+        // to twice the data's span so the data stay readable.
+        let (ylo, yhi) = range(y.iter().copied(), 0.5);
+        let clip = |v: f64| v.clamp(ylo, yhi);
         let name = names.get(a).map(String::as_str).unwrap_or("output");
         let err_a = nrmse.get(a).copied().unwrap_or(f64::NAN);
         let mut chart = ChartBuilder::on(area)
@@ -373,7 +402,7 @@ pub fn fits(
             .draw_series(LineSeries::new(
                 yhat.iter()
                     .enumerate()
-                    .map(|(k, v)| (t0 + k as f64 * dt, *v)),
+                    .map(|(k, v)| (t0 + k as f64 * dt, clip(*v))),
                 RGBColor(220, 30, 30).stroke_width(1),
             ))
             .map_err(&e)?

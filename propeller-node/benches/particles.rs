@@ -18,12 +18,18 @@ struct Field {
 fn field(n: usize) -> Field {
     let mut seed: u64 = 0x9E3779B97F4A7C15;
     let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((seed >> 11) as f64) / ((1u64 << 53) as f64)
     };
     let vol = std::f64::consts::PI * 0.14f64.powi(2) * 1.0;
     let h = (vol / n as f64).cbrt();
-    let mut f = Field { x: vec![], a: vec![], s: vec![] };
+    let mut f = Field {
+        x: vec![],
+        a: vec![],
+        s: vec![],
+    };
     for _ in 0..n {
         let r = 0.14 * rnd().sqrt();
         let th = 2.0 * std::f64::consts::PI * rnd();
@@ -74,11 +80,21 @@ fn peak_gflops() -> (f64, String) {
 
 fn main() {
     let (peak, model) = peak_gflops();
-    println!("machine: {model}, {} rayon threads, peak ≈ {peak:.0} GFLOP/s (FMA, f64)", rayon::current_num_threads());
-    println!("{:>7} {:>12} {:>10} {:>6} {:>10} {:>10} {:>10} {:>10}", "N", "direct s", "Mint/s", "theta", "tree s", "err u", "err grad", "speed-up");
+    println!(
+        "machine: {model}, {} rayon threads, peak ≈ {peak:.0} GFLOP/s (FMA, f64)",
+        rayon::current_num_threads()
+    );
+    println!(
+        "{:>7} {:>12} {:>10} {:>6} {:>10} {:>10} {:>10} {:>10}",
+        "N", "direct s", "Mint/s", "theta", "tree s", "err u", "err grad", "speed-up"
+    );
     for &n in &[2_000usize, 5_000, 10_000, 50_000, 200_000] {
         let f = field(n);
-        let src = Sources { x: &f.x, alpha: &f.a, sigma: &f.s };
+        let src = Sources {
+            x: &f.x,
+            alpha: &f.a,
+            sigma: &f.s,
+        };
         // Direct on a subset of targets when N is large, scaled to all N targets.
         let m = if n <= 10_000 { n } else { 2_000 };
         let stride = n / m;

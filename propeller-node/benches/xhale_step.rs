@@ -17,7 +17,12 @@ fn beam() -> v1::BeamState {
     b.node_count = n;
     b.position = (0..n).flat_map(|i| [0.0, i as f64 - 2.0, 0.0]).collect();
     b.orientation = (0..n).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
-    for v in [&mut b.velocity, &mut b.acceleration, &mut b.angular_velocity, &mut b.angular_acceleration] {
+    for v in [
+        &mut b.velocity,
+        &mut b.acceleration,
+        &mut b.angular_velocity,
+        &mut b.angular_acceleration,
+    ] {
         *v = vec![0.0; 3 * n as usize];
     }
     b.parent = (0..n as i32).map(|i| i - 1).collect();
@@ -31,7 +36,11 @@ fn lattice() -> v1::LiftingSurfaceVorticity {
     let (rows, cols, wrows) = (4usize, 80usize, 40usize);
     let grid = |nr: usize, x0: f64, dx: f64| -> Vec<f64> {
         (0..=nr)
-            .flat_map(|i| (0..=cols).flat_map(move |j| [x0 + i as f64 * dx, -4.0 + 8.0 * j as f64 / cols as f64, 0.0]))
+            .flat_map(|i| {
+                (0..=cols).flat_map(move |j| {
+                    [x0 + i as f64 * dx, -4.0 + 8.0 * j as f64 / cols as f64, 0.0]
+                })
+            })
             .collect()
     };
     let gam = |nr: usize| -> Vec<f64> {
@@ -71,13 +80,22 @@ fn main() {
         model: "ll-vvp".into(),
         config_toml: cfg,
         files: vec![
-            v1::CaseFile { path: "g.csv".into(), content: GEOM.as_bytes().to_vec() },
-            v1::CaseFile { path: "p.csv".into(), content: POLAR.as_bytes().to_vec() },
+            v1::CaseFile {
+                path: "g.csv".into(),
+                content: GEOM.as_bytes().to_vec(),
+            },
+            v1::CaseFile {
+                path: "p.csv".into(),
+                content: POLAR.as_bytes().to_vec(),
+            },
         ],
         dt: 2e-3,
         freestream: vec![14.0, 0.0, 0.0],
         air_density: 1.225,
-        initial_inputs: Some(v1::Exchange { beam_state: Some(beam()), ..Default::default() }),
+        initial_inputs: Some(v1::Exchange {
+            beam_state: Some(beam()),
+            ..Default::default()
+        }),
         ..Default::default()
     };
     let mut c = Factory.configure(&req).expect("configure");
@@ -91,19 +109,34 @@ fn main() {
             step: k,
             t: k as f64 * dt,
             dt,
-            inputs: Some(v1::Exchange { beam_state: Some(beam()), vorticity: Some(lat.clone()), ..Default::default() }),
+            inputs: Some(v1::Exchange {
+                beam_state: Some(beam()),
+                vorticity: Some(lat.clone()),
+                ..Default::default()
+            }),
             ..Default::default()
         };
         let t = Instant::now();
         let out = c.step(&req).expect("step");
         let el = t.elapsed().as_secs_f64();
-        let n = out.metrics.iter().find(|m| m.0 == "particles").map_or(0.0, |m| m.1);
-        let nl = out.metrics.iter().find(|m| m.0 == "lattice_particles").map_or(0.0, |m| m.1);
+        let n = out
+            .metrics
+            .iter()
+            .find(|m| m.0 == "particles")
+            .map_or(0.0, |m| m.1);
+        let nl = out
+            .metrics
+            .iter()
+            .find(|m| m.0 == "lattice_particles")
+            .map_or(0.0, |m| m.1);
         if n >= 9_000.0 {
             times.push(el);
         }
-        if k % 5 == 0 || times.len() == 1 {
-            println!("step {k:3}: {n:6} particles, {nl:6} lattice particles, {:.1} ms", el * 1e3);
+        if k.is_multiple_of(5) || times.len() == 1 {
+            println!(
+                "step {k:3}: {n:6} particles, {nl:6} lattice particles, {:.1} ms",
+                el * 1e3
+            );
         }
         last = n;
         k += 1;

@@ -7,8 +7,8 @@ use crate::hub_loads::{hub_loads, nodal_loads, HubResult};
 use crate::kinematics::{node_motions, NodeMotion, Reference, V3};
 use crate::lattice::lattice_particles;
 use crate::ll_vvp::{LlVvp, LlVvpConfig, LlVvpState};
-use crate::vpm::particles::Particles;
 use crate::thrust_only::{ThrustOnly, ThrustOnlyConfig, ThrustOnlyState};
+use crate::vpm::particles::Particles;
 use schemas::component::{check_finite, Component, ComponentError, ComponentFactory, StepOutput};
 use schemas::v1;
 
@@ -47,7 +47,8 @@ impl ComponentFactory for Factory {
                 let cfg: LlVvpConfig = toml::from_str(&req.config_toml).map_err(|e| {
                     ComponentError::Invalid(format!("propeller config (ll-vvp): {e}"))
                 })?;
-                let model = LlVvp::new(&cfg, &files, env.reference, env.rho, env.freestream, req.t0)?;
+                let model =
+                    LlVvp::new(&cfg, &files, env.reference, env.rho, env.freestream, req.t0)?;
                 Ok(Box::new(LlVvpComponent {
                     model,
                     t0: req.t0,
@@ -340,7 +341,9 @@ impl Component for LlVvpComponent {
     }
 
     fn initial_outputs(&mut self) -> Result<v1::Exchange, ComponentError> {
-        let hubs = self.model.loads_now(self.t0, &self.initial, &Particles::default())?;
+        let hubs = self
+            .model
+            .loads_now(self.t0, &self.initial, &Particles::default())?;
         let field = self.model.particle_field(self.t0, &self.initial)?;
         let x = exchange(&hubs, field);
         check_outputs(&x)?;
@@ -350,7 +353,9 @@ impl Component for LlVvpComponent {
     fn step(&mut self, req: &v1::StepRequest) -> Result<StepOutput, ComponentError> {
         let bs = step_beam_state(req)?;
         let nodes = node_motions(bs).map_err(|e| at_step(e, req.step))?;
-        let lattice = self.lattice(req.inputs.as_ref()).map_err(|e| at_step(e, req.step))?;
+        let lattice = self
+            .lattice(req.inputs.as_ref())
+            .map_err(|e| at_step(e, req.step))?;
         let mut warnings = Vec::new();
         let (hubs, diag) = self
             .model

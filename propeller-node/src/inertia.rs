@@ -38,7 +38,12 @@ impl RotorMasses {
 
     /// Polar moment of inertia Σ m r².
     pub fn polar_inertia(&self) -> f64 {
-        self.r.iter().zip(&self.m).map(|(r, m)| m * r * r).sum::<f64>() * self.blades as f64
+        self.r
+            .iter()
+            .zip(&self.m)
+            .map(|(r, m)| m * r * r)
+            .sum::<f64>()
+            * self.blades as f64
     }
 }
 

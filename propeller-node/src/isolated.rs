@@ -188,7 +188,12 @@ pub fn single_node_beam() -> v1::BeamState {
 }
 
 /// Run the first propeller of `model` at advance ratio `j`.
-pub fn run_point(model_cfg: &LlVvpConfig, files: &CaseFiles, s: &IsolatedSettings, j: f64) -> Result<PointOut, PropellerError> {
+pub fn run_point(
+    model_cfg: &LlVvpConfig,
+    files: &CaseFiles,
+    s: &IsolatedSettings,
+    j: f64,
+) -> Result<PointOut, PropellerError> {
     let bs = single_node_beam();
     let reference = Reference::from_beam_state(&bs)?;
     let nodes = node_motions(&bs)?;
@@ -206,7 +211,8 @@ pub fn run_point(model_cfg: &LlVvpConfig, files: &CaseFiles, s: &IsolatedSetting
     let mut model = LlVvp::new(&cfg, files, reference, s.air_density, -speed * axis, 0.0)?;
     let dt = 1.0 / (n * s.steps_per_revolution as f64);
     let steps = (s.revolutions * s.steps_per_revolution as f64).round() as u64;
-    let avg_steps = ((s.average_revolutions * s.steps_per_revolution as f64).round() as u64).clamp(1, steps);
+    let avg_steps =
+        ((s.average_revolutions * s.steps_per_revolution as f64).round() as u64).clamp(1, steps);
     let mut warnings = Vec::new();
     let (mut t_sum, mut q_sum) = (0.0, 0.0);
     let mut min_overlap = f64::INFINITY;
@@ -259,7 +265,12 @@ pub fn run_point(model_cfg: &LlVvpConfig, files: &CaseFiles, s: &IsolatedSetting
     let t_end = steps as f64 * dt;
     let u = model.induced_velocity(t_end, &nodes, &pts)?;
     let wsum: f64 = wts.iter().sum();
-    let w = u.iter().zip(&wts).map(|(u, wt)| -u.dot(&axis) * wt).sum::<f64>() / wsum;
+    let w = u
+        .iter()
+        .zip(&wts)
+        .map(|(u, wt)| -u.dot(&axis) * wt)
+        .sum::<f64>()
+        / wsum;
     let area = std::f64::consts::PI * (r1 * r1 - r0 * r0);
     let disc_momentum_thrust = 2.0 * s.air_density * area * w * (speed + w);
     // Momentum flux through a plane 3R downstream (0 ≤ r ≤ 1.3R): T = ρ∫(V + w)·w dA, w the
@@ -323,25 +334,50 @@ pub struct ConvergenceRow {
     pub cp: f64,
     pub particles: usize,
     pub seconds: f64,
+    /// Why the run failed (e.g. particles blew up), if it did.
+    pub error: Option<String>,
 }
 
 /// Time step, core size and sections each refined 2× and 4× from the case's settings, at J.
 pub fn convergence(case: &IsolatedCase) -> Result<Vec<ConvergenceRow>, PropellerError> {
     let mut rows = Vec::new();
     let j = case.settings.convergence_j;
-    let mut run = |what: &str, f: u32, cfg: LlVvpConfig, s: IsolatedSettings| -> Result<(), PropellerError> {
-        let t = std::time::Instant::now();
-        let p = run_point(&cfg, &case.files, &s, j)?;
-        rows.push(ConvergenceRow {
-            what: what.into(),
-            factor: f,
-            ct: p.ct,
-            cp: p.cp,
-            particles: p.particles,
-            seconds: t.elapsed().as_secs_f64(),
-        });
-        Ok(())
-    };
+    let mut run =
+        |what: &str, f: u32, cfg: LlVvpConfig, s: IsolatedSettings| -> Result<(), PropellerError> {
+            let t = std::time::Instant::now();
+            let row = match run_point(&cfg, &case.files, &s, j) {
+                Ok(p) => ConvergenceRow {
+                    what: what.into(),
+                    factor: f,
+                    ct: p.ct,
+                    cp: p.cp,
+                    particles: p.particles,
+                    seconds: t.elapsed().as_secs_f64(),
+                    error: None,
+                },
+                Err(e) => ConvergenceRow {
+                    what: what.into(),
+                    factor: f,
+                    ct: f64::NAN,
+                    cp: f64::NAN,
+                    particles: 0,
+                    seconds: t.elapsed().as_secs_f64(),
+                    error: Some(e.to_string()),
+                },
+            };
+            eprintln!(
+                "  {:10} x{} CT {:.5} CP {:.5} N {:6} ({:.1} s) {}",
+                row.what,
+                row.factor,
+                row.ct,
+                row.cp,
+                row.particles,
+                row.seconds,
+                row.error.as_deref().unwrap_or("")
+            );
+            rows.push(row);
+            Ok(())
+        };
     run("base", 1, case.model.clone(), case.settings.clone())?;
     for f in [2u32, 4] {
         let mut s = case.settings.clone();

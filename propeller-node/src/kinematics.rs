@@ -79,7 +79,13 @@ pub fn node_motions(bs: &v1::BeamState) -> Result<Vec<NodeMotion>, PropellerErro
     check_len("beam_state.orientation", &bs.orientation, 4, n, false)?;
     let hv = check_len("beam_state.velocity", &bs.velocity, 3, n, true)?;
     let ha = check_len("beam_state.acceleration", &bs.acceleration, 3, n, true)?;
-    let hw = check_len("beam_state.angular_velocity", &bs.angular_velocity, 3, n, true)?;
+    let hw = check_len(
+        "beam_state.angular_velocity",
+        &bs.angular_velocity,
+        3,
+        n,
+        true,
+    )?;
     let hwd = check_len(
         "beam_state.angular_acceleration",
         &bs.angular_acceleration,
@@ -105,7 +111,11 @@ pub fn node_motions(bs: &v1::BeamState) -> Result<Vec<NodeMotion>, PropellerErro
                 )?,
                 v: if hv { vec_at(&bs.velocity, i) } else { z },
                 a: if ha { vec_at(&bs.acceleration, i) } else { z },
-                w: if hw { vec_at(&bs.angular_velocity, i) } else { z },
+                w: if hw {
+                    vec_at(&bs.angular_velocity, i)
+                } else {
+                    z
+                },
                 wdot: if hwd {
                     vec_at(&bs.angular_acceleration, i)
                 } else {
@@ -134,12 +144,12 @@ impl Reference {
                     .into(),
             ));
         }
-        let (pos, ori) = if bs.undeformed_position.is_empty() && bs.undeformed_orientation.is_empty()
-        {
-            (&bs.position, &bs.orientation)
-        } else {
-            (&bs.undeformed_position, &bs.undeformed_orientation)
-        };
+        let (pos, ori) =
+            if bs.undeformed_position.is_empty() && bs.undeformed_orientation.is_empty() {
+                (&bs.position, &bs.orientation)
+            } else {
+                (&bs.undeformed_position, &bs.undeformed_orientation)
+            };
         check_len("beam_state.undeformed_position", pos, 3, n, false)?;
         check_len("beam_state.undeformed_orientation", ori, 4, n, false)?;
         let mut x0 = Vec::with_capacity(n);

@@ -47,7 +47,11 @@ fn grid_edges(
             let t = (q as f64 + 0.5) / n as f64;
             out.push(
                 [a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2]],
-                [gm * d[0] / n as f64, gm * d[1] / n as f64, gm * d[2] / n as f64],
+                [
+                    gm * d[0] / n as f64,
+                    gm * d[1] / n as f64,
+                    gm * d[2] / n as f64,
+                ],
                 s,
                 u32::MAX,
             );
@@ -68,13 +72,23 @@ fn grid_edges(
 }
 
 /// Source particles of every surface's lattice and wake; `piece` is the largest piece length.
-pub fn lattice_particles(v: &v1::LiftingSurfaceVorticity, piece: f64) -> Result<Particles, PropellerError> {
+pub fn lattice_particles(
+    v: &v1::LiftingSurfaceVorticity,
+    piece: f64,
+) -> Result<Particles, PropellerError> {
     let mut out = Particles::default();
     for s in &v.surfaces {
         let (r, c) = (s.rows as usize, s.cols as usize);
-        let bad = |what: &str| PropellerError::Input(format!("vorticity surface `{}`: {what}", s.name));
-        for (name, arr) in [("vertex", &s.vertex), ("gamma", &s.gamma), ("wake_vertex", &s.wake_vertex), ("wake_gamma", &s.wake_gamma)] {
-            check_finite(&format!("vorticity.{}.{name}", s.name), arr).map_err(|e| PropellerError::Input(e.to_string()))?;
+        let bad =
+            |what: &str| PropellerError::Input(format!("vorticity surface `{}`: {what}", s.name));
+        for (name, arr) in [
+            ("vertex", &s.vertex),
+            ("gamma", &s.gamma),
+            ("wake_vertex", &s.wake_vertex),
+            ("wake_gamma", &s.wake_gamma),
+        ] {
+            check_finite(&format!("vorticity.{}.{name}", s.name), arr)
+                .map_err(|e| PropellerError::Input(e.to_string()))?;
         }
         if s.vertex.len() != 3 * (r + 1) * (c + 1) || s.gamma.len() != r * c {
             return Err(bad("vertex/gamma sizes do not match rows × cols"));
@@ -83,9 +97,19 @@ pub fn lattice_particles(v: &v1::LiftingSurfaceVorticity, piece: f64) -> Result<
         let wr = s.wake_rows as usize;
         if wr > 0 {
             if s.wake_vertex.len() != 3 * (wr + 1) * (c + 1) || s.wake_gamma.len() != wr * c {
-                return Err(bad("wake_vertex/wake_gamma sizes do not match wake_rows × cols"));
+                return Err(bad(
+                    "wake_vertex/wake_gamma sizes do not match wake_rows × cols",
+                ));
             }
-            grid_edges(wr, c, &s.wake_vertex, &s.wake_gamma, s.core_radius, piece, &mut out);
+            grid_edges(
+                wr,
+                c,
+                &s.wake_vertex,
+                &s.wake_gamma,
+                s.core_radius,
+                piece,
+                &mut out,
+            );
         }
     }
     Ok(out)

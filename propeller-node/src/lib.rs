@@ -6,18 +6,18 @@
 //!
 //! [`component::Factory`] serves both on the bus.
 
+pub mod blade;
 pub mod component;
 pub mod config;
 pub mod error;
 pub mod files;
 pub mod hub_loads;
-pub mod kinematics;
-pub mod table;
-pub mod thrust_only;
-pub mod blade;
 pub mod inertia;
 pub mod isolated;
-pub mod ll_vvp;
+pub mod kinematics;
 pub mod lattice;
+pub mod ll_vvp;
 pub mod rotor;
+pub mod table;
+pub mod thrust_only;
 pub mod vpm;

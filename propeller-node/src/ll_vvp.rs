@@ -217,13 +217,19 @@ impl LlVvp {
             return Err(config_err("substeps must be at least 1"));
         }
         if !(cfg.overlap.is_finite() && cfg.overlap >= 1.0) {
-            return Err(config_err(format!("overlap = {} must be ≥ 1 (σ/h > 1, paper eq. 9)", cfg.overlap)));
+            return Err(config_err(format!(
+                "overlap = {} must be ≥ 1 (σ/h > 1, paper eq. 9)",
+                cfg.overlap
+            )));
         }
         let mut rotors = Vec::new();
         for p in &cfg.propellers {
             let what = |s: String| config_err(format!("propeller `{}`: {s}", p.name));
             if !(p.rpm.is_finite() && p.rpm > 0.0) {
-                return Err(what(format!("rpm = {} must be positive (use `spin` for the sense)", p.rpm)));
+                return Err(what(format!(
+                    "rpm = {} must be positive (use `spin` for the sense)",
+                    p.rpm
+                )));
             }
             if !(p.diameter.is_finite() && p.diameter > 0.0) {
                 return Err(what(format!("diameter = {} must be positive", p.diameter)));
@@ -232,7 +238,10 @@ impl LlVvp {
                 return Err(what("blades and segments must be ≥ 1".into()));
             }
             if !(0.0..0.9).contains(&p.hub_fraction) {
-                return Err(what(format!("hub_fraction = {} must be in [0, 0.9)", p.hub_fraction)));
+                return Err(what(format!(
+                    "hub_fraction = {} must be in [0, 0.9)",
+                    p.hub_fraction
+                )));
             }
             if !(p.mass >= 0.0 && p.polar_inertia >= 0.0) {
                 return Err(what("mass and polar_inertia must be ≥ 0".into()));
@@ -241,7 +250,12 @@ impl LlVvp {
             let (y0, z0) = Rotor::hub_axes(&mount.axis);
             let radius = 0.5 * p.diameter;
             let geom = BladeGeometry::from_csv(files, &p.geometry_file, radius)?;
-            let stations = geom.stations(p.segments as usize, p.hub_fraction, p.cosine_spacing, p.pitch_deg.to_radians());
+            let stations = geom.stations(
+                p.segments as usize,
+                p.hub_fraction,
+                p.cosine_spacing,
+                p.pitch_deg.to_radians(),
+            );
             let mut edges: Vec<f64> = stations.iter().map(|s| s.r_a).collect();
             edges.push(stations[stations.len() - 1].r_b);
             let polar = Polar::from_csv(files, &p.polar_file, p.polar_re)?;
@@ -315,7 +329,11 @@ impl LlVvp {
                 self.reference.node_count()
             )));
         }
-        Ok(self.rotors.iter().map(|r| r.mount.motion(nodes, &self.reference)).collect())
+        Ok(self
+            .rotors
+            .iter()
+            .map(|r| r.mount.motion(nodes, &self.reference))
+            .collect())
     }
 
     /// Bound vortices of every blade with the current Γ, at the given poses.
@@ -348,7 +366,12 @@ impl LlVvp {
 
     /// Hub loads at time `t` for the node motion `nodes` without advancing the wake
     /// (the initial outputs).
-    pub fn loads_now(&self, t: f64, nodes: &[NodeMotion], lattice: &Particles) -> Result<Vec<HubResult>, PropellerError> {
+    pub fn loads_now(
+        &self,
+        t: f64,
+        nodes: &[NodeMotion],
+        lattice: &Particles,
+    ) -> Result<Vec<HubResult>, PropellerError> {
         let mut m = self.clone();
         let hms = m.motions(nodes)?;
         let mut w = Vec::new();
@@ -395,13 +418,18 @@ impl LlVvp {
         diag.particles = self.state.particles.len();
         if diag.shed > 0 && diag.min_overlap < 1.0 && !self.state.warned_overlap {
             self.state.warned_overlap = true;
-            warnings.push(format!("step {step}: shed particles have σ/h = {:.2} < 1 (eq. 9); lower `overlap`-limited spacing or raise the core (warned once)", diag.min_overlap));
+            warnings.push(format!("step {step}: shed particles have σ/h = {:.2} < 1 (eq. 9); the spacing along the lines is σ/overlap, across them the segment length: raise the core or add segments (warned once)", diag.min_overlap));
         }
         Ok((self.assemble(t, &hms, &aero), diag))
     }
 
     /// Particles along the blades' bound vortices (α = s·Γ·Δl, pieces ≤ σ/overlap) for circulations `gamma`.
-    fn bound_particles(&self, poses: &[BladePose], gamma: &[Vec<Vec<f64>>], sign: f64) -> Particles {
+    fn bound_particles(
+        &self,
+        poses: &[BladePose],
+        gamma: &[Vec<Vec<f64>>],
+        sign: f64,
+    ) -> Particles {
         let sigma = self.cfg.core_radius;
         let hmax = sigma / self.cfg.overlap;
         let mut out = Particles::default();
@@ -436,6 +464,12 @@ impl LlVvp {
         let sigma = self.cfg.core_radius;
         let hmax = sigma / self.cfg.overlap;
         let mut new = Particles::default();
+        // Across the sheet the trailing lines are a segment apart: σ/Δr counts too.
+        for rot in &self.rotors {
+            for st in &rot.stations {
+                *min_overlap = min_overlap.min(sigma / (st.r_b - st.r_a));
+            }
+        }
         let mut put = |a: [f64; 3], b: [f64; 3], g: f64, owner: u32, new: &mut Particles| {
             let d = sub(&b, &a);
             let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -449,7 +483,11 @@ impl LlVvp {
                 let s = (q as f64 + 0.5) / n as f64;
                 new.push(
                     [a[0] + s * d[0], a[1] + s * d[1], a[2] + s * d[2]],
-                    [g * d[0] / n as f64, g * d[1] / n as f64, g * d[2] / n as f64],
+                    [
+                        g * d[0] / n as f64,
+                        g * d[1] / n as f64,
+                        g * d[2] / n as f64,
+                    ],
                     sigma,
                     owner,
                 );
@@ -458,15 +496,28 @@ impl LlVvp {
         for (ri, rot) in self.rotors.iter().enumerate() {
             let owner = ri as u32;
             let ns = rot.stations.len();
+
             for b in 0..rot.blades {
                 let g = &gamma[ri][b];
                 for k in 0..ns {
-                    put(old[ri][b][k], old[ri][b][k + 1], rot.spin * (gamma_old[ri][b][k] - g[k]), owner, &mut new);
+                    put(
+                        old[ri][b][k],
+                        old[ri][b][k + 1],
+                        rot.spin * (gamma_old[ri][b][k] - g[k]),
+                        owner,
+                        &mut new,
+                    );
                 }
                 for j in 0..=ns {
                     let gl = if j > 0 { g[j - 1] } else { 0.0 };
                     let gr = if j < ns { g[j] } else { 0.0 };
-                    put(lines[ri][b][j], old[ri][b][j], rot.spin * (gl - gr), owner, &mut new);
+                    put(
+                        lines[ri][b][j],
+                        old[ri][b][j],
+                        rot.spin * (gl - gr),
+                        owner,
+                        &mut new,
+                    );
                 }
             }
         }
@@ -497,7 +548,16 @@ impl LlVvp {
                     let p = pose.hub + st.r * pose.e_r[b];
                     let v_rel = air[k_t] - rot.point_velocity(hm, pose, &p, st.r, b);
                     k_t += 1;
-                    let sl = section_loads(&v_rel, &pose.x_h, &pose.e_r[b], rot.spin, st, &rot.polar, self.rho, self.cfg.kinematic_viscosity);
+                    let sl = section_loads(
+                        &v_rel,
+                        &pose.x_h,
+                        &pose.e_r[b],
+                        rot.spin,
+                        st,
+                        &rot.polar,
+                        self.rho,
+                        self.cfg.kinematic_viscosity,
+                    );
                     let dr = st.r_b - st.r_a;
                     f += sl.force * dr;
                     m += (st.r * pose.e_r[b]).cross(&sl.force) * dr + sl.moment * dr;
@@ -536,7 +596,8 @@ impl LlVvp {
             .zip(hms)
             .map(|(r, hm)| r.pose(hm, r.azimuth(tau, self.t0), &(hm.velocity * (tau - t_k))))
             .collect();
-        let gamma_prev: Vec<Vec<Vec<f64>>> = self.state.rotors.iter().map(|r| r.gamma.clone()).collect();
+        let gamma_prev: Vec<Vec<Vec<f64>>> =
+            self.state.rotors.iter().map(|r| r.gamma.clone()).collect();
         // Sources: particles + lattice + the bound vortices with the previous Γ.
         let bound_prev = self.bound_particles(&poses, &gamma_prev, 1.0);
         let mut src_x = self.state.particles.x.clone();
@@ -547,8 +608,13 @@ impl LlVvp {
             src_a.extend_from_slice(&extra.alpha);
             src_s.extend_from_slice(&extra.sigma);
         }
-        let src = Sources { x: &src_x, alpha: &src_a, sigma: &src_s };
-        let tree = (src_x.len() >= self.cfg.tree_threshold).then(|| Tree::build(src, self.cfg.theta));
+        let src = Sources {
+            x: &src_x,
+            alpha: &src_a,
+            sigma: &src_s,
+        };
+        let tree =
+            (src_x.len() >= self.cfg.tree_threshold).then(|| Tree::build(src, self.cfg.theta));
         // 2. Air velocity at the control points and the lifting-line nodes.
         let mut targets: Vec<[f64; 3]> = Vec::new();
         let mut lines: Vec<Vec<Vec<[f64; 3]>>> = Vec::new();
@@ -624,7 +690,11 @@ impl LlVvp {
             if advance {
                 let sheet = self.sheet(&lines, &old, &gamma_old, &gamma, &mut min_overlap);
                 let extra = crate::vpm::direct::velocity_direct(&targets, sheet.sources());
-                air = base.iter().zip(&extra).map(|(a, e)| a + V3::from(*e)).collect();
+                air = base
+                    .iter()
+                    .zip(&extra)
+                    .map(|(a, e)| a + V3::from(*e))
+                    .collect();
             }
             let (loads, g, secs) = self.blade_loads(&poses, hms, &air);
             gamma = g;
@@ -757,8 +827,16 @@ impl LlVvp {
                 let psi = rot.azimuth(t, self.t0);
                 let pose = rot.pose(hm, psi, &V3::zeros());
                 let spin = rot.spin * rot.omega * pose.x_h;
-                let masses = if self.cfg.gyroscopic { rot.masses.as_ref() } else { None };
-                let mass = if self.cfg.hub_mass_loads { rot.hub_mass } else { 0.0 };
+                let masses = if self.cfg.gyroscopic {
+                    rot.masses.as_ref()
+                } else {
+                    None
+                };
+                let mass = if self.cfg.hub_mass_loads {
+                    rot.hub_mass
+                } else {
+                    0.0
+                };
                 let (fi, mi) = inertial_loads(hm, mass, masses, &pose.e_r, &spin);
                 let v_rel = self.freestream - hm.velocity;
                 let n = rot.omega / (2.0 * std::f64::consts::PI);
@@ -784,7 +862,12 @@ impl LlVvp {
     }
 
     /// Velocity induced at `points` by the particles and the blades' bound vortices (no free stream).
-    pub fn induced_velocity(&self, t: f64, nodes: &[NodeMotion], points: &[[f64; 3]]) -> Result<Vec<V3>, PropellerError> {
+    pub fn induced_velocity(
+        &self,
+        t: f64,
+        nodes: &[NodeMotion],
+        points: &[[f64; 3]],
+    ) -> Result<Vec<V3>, PropellerError> {
         let hms = self.motions(nodes)?;
         let poses: Vec<BladePose> = self
             .rotors
@@ -794,11 +877,19 @@ impl LlVvp {
             .collect();
         let seg = self.bound_segments(&poses);
         let ind = induced_direct(points, self.state.particles.sources());
-        Ok(points.iter().zip(ind).map(|(p, i)| V3::from(i.u) + V3::from(seg.velocity(p))).collect())
+        Ok(points
+            .iter()
+            .zip(ind)
+            .map(|(p, i)| V3::from(i.u) + V3::from(seg.velocity(p)))
+            .collect())
     }
 
     /// The particle field and the blades' bound vortices (wire form).
-    pub fn particle_field(&self, t: f64, nodes: &[NodeMotion]) -> Result<v1::ParticleField, PropellerError> {
+    pub fn particle_field(
+        &self,
+        t: f64,
+        nodes: &[NodeMotion],
+    ) -> Result<v1::ParticleField, PropellerError> {
         let hms = self.motions(nodes)?;
         let poses: Vec<BladePose> = self
             .rotors

@@ -32,17 +32,34 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Serve(args) => runtime::serve(&args, &propeller_node::component::Factory),
-        Command::Isolated { case, json, convergence: conv } => {
-            let c = IsolatedCase::read(&case).with_context(|| format!("reading {}", case.display()))?;
-            println!("{:>6} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>6} {:>8} {:>8} {:>7}", "J", "V", "CT", "CT_ref", "CP", "CP_ref", "eta", "N", "T", "T_mom", "T/Tmom");
+        Command::Isolated {
+            case,
+            json,
+            convergence: conv,
+        } => {
+            let c =
+                IsolatedCase::read(&case).with_context(|| format!("reading {}", case.display()))?;
+            println!(
+                "{:>6} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>6} {:>8} {:>8} {:>7}",
+                "J", "V", "CT", "CT_ref", "CP", "CP_ref", "eta", "N", "T", "T_mom", "T/Tmom"
+            );
             let mut points = Vec::new();
             for &j in &c.settings.advance_ratios {
-                let p = run_point(&c.model, &c.files, &c.settings, j).with_context(|| format!("J = {j}"))?;
+                let p = run_point(&c.model, &c.files, &c.settings, j)
+                    .with_context(|| format!("J = {j}"))?;
                 println!(
                     "{:6.3} {:7.3} {:8.5} {:>8} {:8.5} {:>8} {:8.4} {:6} {:8.4} {:8.4} {:7.4}",
-                    p.j, p.speed, p.ct, p.ct_ref.map_or("-".into(), |v| format!("{v:.5}")), p.cp,
-                    p.cp_ref.map_or("-".into(), |v| format!("{v:.5}")), p.eta, p.particles, p.thrust,
-                    p.momentum_thrust, p.thrust / p.momentum_thrust
+                    p.j,
+                    p.speed,
+                    p.ct,
+                    p.ct_ref.map_or("-".into(), |v| format!("{v:.5}")),
+                    p.cp,
+                    p.cp_ref.map_or("-".into(), |v| format!("{v:.5}")),
+                    p.eta,
+                    p.particles,
+                    p.thrust,
+                    p.momentum_thrust,
+                    p.thrust / p.momentum_thrust
                 );
                 for w in &p.warnings {
                     println!("       warning: {w}");
@@ -53,7 +70,10 @@ fn main() -> anyhow::Result<()> {
                 let rows = convergence(&c)?;
                 println!("convergence at J = {}:", c.settings.convergence_j);
                 for r in &rows {
-                    println!("  {:10} x{} CT {:.5} CP {:.5} N {:6} ({:.1} s)", r.what, r.factor, r.ct, r.cp, r.particles, r.seconds);
+                    println!(
+                        "  {:10} x{} CT {:.5} CP {:.5} N {:6} ({:.1} s)",
+                        r.what, r.factor, r.ct, r.cp, r.particles, r.seconds
+                    );
                 }
                 rows
             } else {
@@ -61,7 +81,8 @@ fn main() -> anyhow::Result<()> {
             };
             if let Some(path) = json {
                 let out = serde_json::json!({ "points": points, "convergence": rows });
-                std::fs::write(&path, serde_json::to_string_pretty(&out)?).with_context(|| format!("writing {}", path.display()))?;
+                std::fs::write(&path, serde_json::to_string_pretty(&out)?)
+                    .with_context(|| format!("writing {}", path.display()))?;
             }
             Ok(())
         }

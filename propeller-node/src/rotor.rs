@@ -78,7 +78,8 @@ impl Rotor {
     /// Velocity of a blade point at radius r along e_r: v_hub + ω_node × (p − x_node) + Ω × (r e_r).
     pub fn point_velocity(&self, hm: &HubMotion, pose: &BladePose, p: &V3, r: f64, b: usize) -> V3 {
         let rel = p - hm.node_position;
-        hm.velocity - hm.omega.cross(&hm.arm) + hm.omega.cross(&rel)
+        hm.velocity - hm.omega.cross(&hm.arm)
+            + hm.omega.cross(&rel)
             + self.spin * self.omega * r * pose.x_h.cross(&pose.e_r[b])
     }
 }

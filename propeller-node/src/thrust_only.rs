@@ -243,7 +243,8 @@ impl ThrustOnly {
                 V3::zeros()
             };
             let moment = hm.arm.cross(&force) + torque_moment;
-            let azimuth = (2.0 * std::f64::consts::PI * p.n * t).rem_euclid(2.0 * std::f64::consts::PI);
+            let azimuth =
+                (2.0 * std::f64::consts::PI * p.n * t).rem_euclid(2.0 * std::f64::consts::PI);
             out.push(HubResult {
                 name: p.name.clone(),
                 node: p.mount.node,

@@ -7,7 +7,10 @@ use propeller_node::component::Factory;
 use schemas::component::ComponentFactory;
 
 const GEOM: &str = "r_over_R,c_over_R,beta_deg\n0,0.15,20\n1,0.1,10\n";
-const POLAR: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../cases/propellers/naca4412_re1.5e6_polar.csv"));
+const POLAR: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../cases/propellers/naca4412_re1.5e6_polar.csv"
+));
 
 fn config(blades: u32, mass: f64, jp: f64) -> String {
     format!(
@@ -47,10 +50,24 @@ fn gyroscopic_moment_of_a_yawing_hub() {
     let omega_spin = 6000.0 * std::f64::consts::PI / 30.0;
     let yaw = 0.5; // rad/s about body z
     for blades in [3u32, 2] {
-        let req = request("ll-vvp", &config(blades, 0.0, jp), &files(), beam(3, &Matrix3::identity()), [13.0, 0.0, 0.0], 1e-3);
+        let req = request(
+            "ll-vvp",
+            &config(blades, 0.0, jp),
+            &files(),
+            beam(3, &Matrix3::identity()),
+            [13.0, 0.0, 0.0],
+            1e-3,
+        );
         let mut c = Factory.configure(&req).expect("configure");
         let mut bs = beam(3, &Matrix3::identity());
-        set_node(&mut bs, 1, &Matrix3::identity(), Vector3::new(0.0, 1.0, 0.0), Vector3::zeros(), Vector3::new(0.0, 0.0, yaw));
+        set_node(
+            &mut bs,
+            1,
+            &Matrix3::identity(),
+            Vector3::new(0.0, 1.0, 0.0),
+            Vector3::zeros(),
+            Vector3::new(0.0, 0.0, yaw),
+        );
         // ccw: Ω_vec = −Ω·axis = +Ω x̂; expected −ω ẑ × (J Ω x̂) = −J Ω ω ŷ. The arm × F_hub
         // part vanishes (m_p = 0), so the whole moment is gyroscopic plus the centripetal
         // term of the blades, which is zero for a rotor symmetric about its axis.
@@ -62,12 +79,18 @@ fn gyroscopic_moment_of_a_yawing_hub() {
             let hub = &out.outputs.hub_loads.unwrap().hubs[0];
             let m = v3(&hub.inertial_moment);
             if blades == 3 {
-                assert!((m - expected).norm() < 5e-3 * expected.norm(), "3 blades, step {k}: {m:?} vs {expected:?}");
+                assert!(
+                    (m - expected).norm() < 5e-3 * expected.norm(),
+                    "3 blades, step {k}: {m:?} vs {expected:?}"
+                );
             }
             mean += m / steps as f64;
         }
         println!("{blades} blades: mean gyroscopic moment {mean:?}, expected {expected:?}");
-        assert!((mean - expected).norm() < 5e-3 * expected.norm(), "{blades} blades: {mean:?} vs {expected:?}");
+        assert!(
+            (mean - expected).norm() < 5e-3 * expected.norm(),
+            "{blades} blades: {mean:?} vs {expected:?}"
+        );
     }
 }
 
@@ -76,7 +99,14 @@ fn gyroscopic_moment_of_a_yawing_hub() {
 #[test]
 fn linear_acceleration_gives_minus_m_a() {
     let mp = 0.023; // ref: shared/reference/propeller.md §1
-    let req = request("ll-vvp", &config(2, mp, 0.0), &files(), beam(3, &Matrix3::identity()), [13.0, 0.0, 0.0], 1e-3);
+    let req = request(
+        "ll-vvp",
+        &config(2, mp, 0.0),
+        &files(),
+        beam(3, &Matrix3::identity()),
+        [13.0, 0.0, 0.0],
+        1e-3,
+    );
     let mut c = Factory.configure(&req).unwrap();
     let mut bs = beam(3, &Matrix3::identity());
     let a = Vector3::new(1.5, -2.0, 9.0);

@@ -7,8 +7,14 @@ use propeller_node::component::Factory;
 use schemas::component::{ComponentError, ComponentFactory};
 use schemas::v1;
 
-const GEOM: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../cases/propellers/apc11x55e_standin_geometry.csv"));
-const POLAR: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../cases/propellers/naca4412_re1.5e6_polar.csv"));
+const GEOM: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../cases/propellers/apc11x55e_standin_geometry.csv"
+));
+const POLAR: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../cases/propellers/naca4412_re1.5e6_polar.csv"
+));
 
 fn config(rpm: f64, node: u32) -> String {
     format!(
@@ -39,16 +45,30 @@ fn files() -> Vec<(&'static str, &'static str)> {
 #[test]
 fn save_restore_is_bit_exact() {
     let dt = 2e-3;
-    let req = request("ll-vvp", &config(6000.0, 1), &files(), beam(3, &Matrix3::identity()), [13.0, 0.0, 0.0], dt);
+    let req = request(
+        "ll-vvp",
+        &config(6000.0, 1),
+        &files(),
+        beam(3, &Matrix3::identity()),
+        [13.0, 0.0, 0.0],
+        dt,
+    );
     let mut c = Factory.configure(&req).unwrap();
     let init = c.initial_outputs().unwrap();
     assert_eq!(init.hub_loads.as_ref().unwrap().hubs.len(), 1);
     for k in 0..4 {
-        c.step(&step_request(k, dt, beam(3, &Matrix3::identity()))).unwrap();
+        c.step(&step_request(k, dt, beam(3, &Matrix3::identity())))
+            .unwrap();
     }
     let saved = c.save_state().unwrap();
     let run = |c: &mut Box<dyn schemas::component::Component>| -> Vec<v1::Exchange> {
-        (4..7).map(|k| c.step(&step_request(k, dt, beam(3, &Matrix3::identity()))).unwrap().outputs).collect()
+        (4..7)
+            .map(|k| {
+                c.step(&step_request(k, dt, beam(3, &Matrix3::identity())))
+                    .unwrap()
+                    .outputs
+            })
+            .collect()
     };
     let a = run(&mut c);
     c.restore_state(&saved).unwrap();
@@ -60,17 +80,55 @@ fn save_restore_is_bit_exact() {
     assert_eq!(p.blades.as_ref().unwrap().gamma.len(), 2 * 4);
     // Thrust forward (−x) on the attachment node, positive torque absorbed.
     let hub = &a[2].hub_loads.as_ref().unwrap().hubs[0];
-    assert!(hub.thrust > 0.0 && hub.force[0] < 0.0 && hub.torque > 0.0, "{hub:?}");
+    assert!(
+        hub.thrust > 0.0 && hub.force[0] < 0.0 && hub.torque > 0.0,
+        "{hub:?}"
+    );
 }
 
 #[test]
 fn refuses_bad_input() {
     let bs = beam(3, &Matrix3::identity());
-    let e = Factory.configure(&request("ll-vvp", &config(0.0, 1), &files(), bs.clone(), [13.0, 0.0, 0.0], 1e-3)).err().unwrap();
-    assert!(matches!(&e, ComponentError::Invalid(m) if m.contains("rpm")), "{e}");
-    let e = Factory.configure(&request("ll-vvp", &config(6000.0, 9), &files(), bs.clone(), [13.0, 0.0, 0.0], 1e-3)).err().unwrap();
-    assert!(matches!(&e, ComponentError::Invalid(m) if m.contains("node 9")), "{e}");
-    let mut c = Factory.configure(&request("ll-vvp", &config(6000.0, 1), &files(), bs.clone(), [13.0, 0.0, 0.0], 1e-3)).unwrap();
+    let e = Factory
+        .configure(&request(
+            "ll-vvp",
+            &config(0.0, 1),
+            &files(),
+            bs.clone(),
+            [13.0, 0.0, 0.0],
+            1e-3,
+        ))
+        .err()
+        .unwrap();
+    assert!(
+        matches!(&e, ComponentError::Invalid(m) if m.contains("rpm")),
+        "{e}"
+    );
+    let e = Factory
+        .configure(&request(
+            "ll-vvp",
+            &config(6000.0, 9),
+            &files(),
+            bs.clone(),
+            [13.0, 0.0, 0.0],
+            1e-3,
+        ))
+        .err()
+        .unwrap();
+    assert!(
+        matches!(&e, ComponentError::Invalid(m) if m.contains("node 9")),
+        "{e}"
+    );
+    let mut c = Factory
+        .configure(&request(
+            "ll-vvp",
+            &config(6000.0, 1),
+            &files(),
+            bs.clone(),
+            [13.0, 0.0, 0.0],
+            1e-3,
+        ))
+        .unwrap();
     let mut req = step_request(0, 1e-3, bs);
     req.inputs.as_mut().unwrap().vorticity = Some(v1::LiftingSurfaceVorticity {
         frame: v1::Frame::Body as i32,
@@ -78,12 +136,28 @@ fn refuses_bad_input() {
             name: "wing".into(),
             rows: 1,
             cols: 1,
-            vertex: vec![0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.1, 0.0, 0.0, 0.1, 1.0, f64::NAN],
+            vertex: vec![
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                0.0,
+                0.1,
+                0.0,
+                0.0,
+                0.1,
+                1.0,
+                f64::NAN,
+            ],
             gamma: vec![1.0],
             ..Default::default()
         }],
         freestream: vec![13.0, 0.0, 0.0],
     });
     let e = c.step(&req).err().unwrap();
-    assert!(matches!(&e, ComponentError::Invalid(m) if m.contains("wing") && m.contains("vertex")), "{e}");
+    assert!(
+        matches!(&e, ComponentError::Invalid(m) if m.contains("wing") && m.contains("vertex")),
+        "{e}"
+    );
 }

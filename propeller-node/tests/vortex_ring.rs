@@ -45,7 +45,16 @@ fn gaussian_ring_speed_matches_saffman() {
             sig.push(sigma_p);
         }
     }
-    let ind = induced_direct(&x, Sources { x: &x, alpha: &alpha, sigma: &sig });
+    // By symmetry one cross-section (azimuth 0, the first cs.len() particles) carries the average.
+    let targets = &x[..cs.len()];
+    let ind = induced_direct(
+        targets,
+        Sources {
+            x: &x,
+            alpha: &alpha,
+            sigma: &sig,
+        },
+    );
     let (mut num, mut den) = (0.0, 0.0);
     for (i, u) in ind.iter().enumerate() {
         let a = alpha[i];
@@ -55,7 +64,15 @@ fn gaussian_ring_speed_matches_saffman() {
         den += wt;
     }
     let u = num / den;
-    let saffman = gamma / (4.0 * std::f64::consts::PI * r_ring) * ((8.0 * r_ring / sigma).ln() - 0.904539);
-    println!("ring: N = {}, σ = {sigma:.4}, U = {u:.6}, Saffman {saffman:.6}, error {:.2} %", x.len(), 100.0 * (u / saffman - 1.0));
-    assert!((u / saffman - 1.0).abs() < 0.03, "U = {u}, Saffman {saffman}");
+    let saffman =
+        gamma / (4.0 * std::f64::consts::PI * r_ring) * ((8.0 * r_ring / sigma).ln() - 0.904539);
+    println!(
+        "ring: N = {}, σ = {sigma:.4}, U = {u:.6}, Saffman {saffman:.6}, error {:.2} %",
+        x.len(),
+        100.0 * (u / saffman - 1.0)
+    );
+    assert!(
+        (u / saffman - 1.0).abs() < 0.03,
+        "U = {u}, Saffman {saffman}"
+    );
 }

@@ -1,5 +1,6 @@
 //! Writing a run to MCAP: protobuf schemas embedded, one channel per topic,
-//! `log_time` = simulation time, zstd chunks flushed at least every second.
+//! `log_time` = simulation time, zstd chunks flushed at least every 0.5 s of wall
+//! time while messages are written (and at every checkpoint and at the end).
 
 use prost::{Message, Name};
 use std::collections::{BTreeMap, HashMap};

@@ -230,6 +230,16 @@ impl RemoteNode {
                 Err(_) => {
                     // The reply channel closed with no reply: zenoh's timeout, or no queryable.
                     self.check_process(verb_name)?;
+                    if pending.started.elapsed() + POLL < pending.timeout {
+                        return Err(NodeError::Refused {
+                            role: self.role.clone(),
+                            verb: verb_name.into(),
+                            message: format!(
+                                "nothing answers {} (is the node's queryable declared?)",
+                                keys::node_verb(&self.run, &self.role, pending.verb)
+                            ),
+                        });
+                    }
                     return Err(NodeError::Timeout {
                         role: self.role.clone(),
                         verb: verb_name.into(),

@@ -33,16 +33,15 @@ pub fn serve(args: &ServeArgs, factory: &dyn ComponentFactory) -> Result<()> {
     };
     let session = session::open(&endpoints, args.zenoh_config.as_deref())?;
 
-    // Follow the coordinator's liveliness: once seen, its disappearance ends this node.
-    let coordinator_seen = Arc::new(AtomicBool::new(false));
+    // Follow the coordinator's liveliness: its disappearance ends this node.
     let coordinator_gone = Arc::new(AtomicBool::new(false));
-    let (seen, gone) = (coordinator_seen.clone(), coordinator_gone.clone());
+    let gone = coordinator_gone.clone();
     let _coordinator_watch = session
         .liveliness()
         .declare_subscriber(keys::alive(run, "coordinator"))
         .history(true)
         .callback(move |sample| match sample.kind() {
-            SampleKind::Put => seen.store(true, Ordering::SeqCst),
+            SampleKind::Put => {}
             SampleKind::Delete => gone.store(true, Ordering::SeqCst),
         })
         .wait()
@@ -137,15 +136,26 @@ impl NodeServer<'_> {
             Verb::Step => (self.step(payload).encode_to_vec(), false),
             Verb::Save => (self.save(payload).encode_to_vec(), false),
             Verb::Restore => (self.restore(payload).encode_to_vec(), false),
-            Verb::Terminate => (
-                v1::Ack {
-                    status: v1::Status::Ok as i32,
-                    message: format!("{} node terminated", self.role),
-                    snapshot: None,
+            Verb::Terminate => {
+                let run_ok = v1::TerminateRequest::decode(payload)
+                    .map_err(|e| format!("undecodable TerminateRequest: {e}"))
+                    .and_then(|r| self.check_run(&r.run_id));
+                match run_ok {
+                    Ok(()) => (
+                        v1::Ack {
+                            status: v1::Status::Ok as i32,
+                            message: format!("{} node terminated", self.role),
+                            snapshot: None,
+                        }
+                        .encode_to_vec(),
+                        true,
+                    ),
+                    Err(m) => (
+                        ack(Err::<Option<v1::StateSnapshot>, _>(m)).encode_to_vec(),
+                        false,
+                    ),
                 }
-                .encode_to_vec(),
-                true,
-            ),
+            }
         }
     }
 

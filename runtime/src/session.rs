@@ -48,16 +48,21 @@ pub fn open(endpoints: &Endpoints, config_file: Option<&Path>) -> Result<Session
         "open/return_conditions/connect_scouted",
         "false".into(),
     )?;
-    set(
-        &mut config,
-        "connect/endpoints",
-        serde_json::to_string(&endpoints.connect)?,
-    )?;
-    set(
-        &mut config,
-        "listen/endpoints",
-        serde_json::to_string(&endpoints.listen)?,
-    )?;
+    // Command-line endpoints replace the config file's; without any, the file's stand.
+    if config_file.is_none() || !endpoints.connect.is_empty() {
+        set(
+            &mut config,
+            "connect/endpoints",
+            serde_json::to_string(&endpoints.connect)?,
+        )?;
+    }
+    if config_file.is_none() || !endpoints.listen.is_empty() {
+        set(
+            &mut config,
+            "listen/endpoints",
+            serde_json::to_string(&endpoints.listen)?,
+        )?;
+    }
     // Keep trying to reach the peer: a remote node may start before the coordinator.
     set(&mut config, "connect/timeout_ms", "-1".into())?;
     set(&mut config, "connect/exit_on_failure", "false".into())?;

@@ -352,3 +352,43 @@ fn bus_replay_republishes_every_selected_message() {
     assert_eq!(count.load(std::sync::atomic::Ordering::SeqCst), 50);
     assert_eq!(all.load(std::sync::atomic::Ordering::SeqCst), steps);
 }
+
+/// Swap the linear modal beam for the strain-based nonlinear beam under the same
+/// recorded loads. Their largest difference in position is the geometric
+/// foreshortening of the tip, which the linear model lacks: for a cantilever bent
+/// into its static tip-load shape, Δy ≈ ½∫w′²dx = 0.6·δ²/L (δ tip deflection).
+#[test]
+fn swapping_the_beam_model_shows_the_nonlinear_foreshortening() {
+    let s = Scratch::new("replay-swap-beam");
+    let rec_path = s.path("q.mcap");
+    let rec = run(&workspace().join("cases/quickstart.toml"), &rec_path);
+    let (ok, v, err) = node_replay_json(
+        &rec_path,
+        &["--node", "structure", "--model", "strain-based"],
+    );
+    assert!(!ok, "bit-for-bit tolerances must flag the swap");
+    assert!(err.contains("differ from the recording"), "{err}");
+    assert_eq!(v["replayed_model"], "strain-based");
+    let pos = v["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["channel"] == "beam_state.position")
+        .unwrap();
+    let max_abs = pos["max_abs_error"].as_f64().unwrap();
+    let worst = pos["worst_step"].as_u64().unwrap() as usize;
+    let replies = step_replies(&rec, "structure");
+    let tip_z = replies[worst]
+        .outputs
+        .as_ref()
+        .unwrap()
+        .beam_state
+        .as_ref()
+        .unwrap()
+        .position[3 * 20 + 2];
+    let expected = 0.6 * tip_z * tip_z / 16.0;
+    assert!(
+        max_abs > 0.5 * expected && max_abs < 1.5 * expected,
+        "largest position difference {max_abs} m vs foreshortening 0.6·δ²/L = {expected} m (δ = {tip_z} m)"
+    );
+}

@@ -88,7 +88,9 @@ impl StripSection {
         let speed = v_perp.norm();
         let alpha = v_perp.dot(&n_hat).atan2(v_perp.dot(&c_hat));
         let co = polar.at(alpha);
-        let width = (m.position[self.b] - m.position[self.a]).cross(&c_hat).norm();
+        let width = (m.position[self.b] - m.position[self.a])
+            .cross(&c_hat)
+            .norm();
         let q = 0.5 * rho * speed * speed;
         let (d_hat, l_hat) = if speed > 0.0 {
             let d = v_perp / speed;

@@ -72,12 +72,14 @@ impl SolveGeometry<'_> {
                     for i in 0..lat.m {
                         for j in 0..lat.n {
                             let ring = lat.ring(&st.vertices, i, j);
-                            row[off[s] + i * lat.n + j] = ring_velocity(p, &ring, self.core).dot(nv);
+                            row[off[s] + i * lat.n + j] =
+                                ring_velocity(p, &ring, self.core).dot(nv);
                         }
                     }
                     if let Some(kr) = self.kutta_rings.get(s) {
                         for (j, ring) in kr.iter().enumerate() {
-                            row[off[s] + (lat.m - 1) * lat.n + j] += ring_velocity(p, ring, self.core).dot(nv);
+                            row[off[s] + (lat.m - 1) * lat.n + j] +=
+                                ring_velocity(p, ring, self.core).dot(nv);
                         }
                     }
                 }

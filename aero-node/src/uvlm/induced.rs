@@ -14,7 +14,12 @@ const FOUR_PI: f64 = 4.0 * std::f64::consts::PI;
 ///   v = (1/4π)·(r1 × r2)/(|r1 × r2|² + δ²|r0|²) · r0·(r1/|r1| − r2/|r2|),
 /// r1 = p − a, r2 = p − b, r0 = b − a, δ the core radius.
 #[inline]
-pub fn segment_velocity(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>, core: f64) -> Vector3<f64> {
+pub fn segment_velocity(
+    p: &Vector3<f64>,
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    core: f64,
+) -> Vector3<f64> {
     let r1 = p - a;
     let r2 = p - b;
     let r0 = b - a;
@@ -77,7 +82,12 @@ pub fn gaussian_g(rho: f64) -> f64 {
 /// Velocity induced at `p` by a Gaussian vortex particle at `x` of vector strength α (m³/s)
 /// and core σ: u = g(|r|/σ)/(4π|r|³) · α × r, r = p − x.
 #[inline]
-pub fn particle_velocity(p: &Vector3<f64>, x: &Vector3<f64>, alpha: &Vector3<f64>, sigma: f64) -> Vector3<f64> {
+pub fn particle_velocity(
+    p: &Vector3<f64>,
+    x: &Vector3<f64>,
+    alpha: &Vector3<f64>,
+    sigma: f64,
+) -> Vector3<f64> {
     let r = p - x;
     let d = r.norm();
     if d < 1e-14 || sigma <= 0.0 {
@@ -112,7 +122,9 @@ fn vecs(what: &str, v: &[f64], n: usize, step: u64) -> Result<Vec<Vector3<f64>>>
             i / 3
         )));
     }
-    Ok(v.chunks_exact(3).map(|c| Vector3::new(c[0], c[1], c[2])).collect())
+    Ok(v.chunks_exact(3)
+        .map(|c| Vector3::new(c[0], c[1], c[2]))
+        .collect())
 }
 
 impl ExternalInduction {
@@ -167,11 +179,20 @@ impl ExternalInduction {
     pub fn velocity(&self, p: &Vector3<f64>) -> Vector3<f64> {
         let mut v = Vector3::zeros();
         for i in 0..self.particle_position.len() {
-            v += particle_velocity(p, &self.particle_position[i], &self.particle_strength[i], self.particle_sigma[i]);
+            v += particle_velocity(
+                p,
+                &self.particle_position[i],
+                &self.particle_strength[i],
+                self.particle_sigma[i],
+            );
         }
         for i in 0..self.segment_gamma.len() {
-            v += segment_velocity(p, &self.segment_start[i], &self.segment_end[i], self.segment_core)
-                * self.segment_gamma[i];
+            v += segment_velocity(
+                p,
+                &self.segment_start[i],
+                &self.segment_end[i],
+                self.segment_core,
+            ) * self.segment_gamma[i];
         }
         v
     }

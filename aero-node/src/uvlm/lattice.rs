@@ -105,7 +105,10 @@ impl SurfaceLattice {
         for i in 0..m {
             let xc = (i as f64 + 0.75) / m as f64;
             for j in 0..n {
-                colloc_offset0.push((section_point(&stations[j], xc), section_point(&stations[j + 1], xc)));
+                colloc_offset0.push((
+                    section_point(&stations[j], xc),
+                    section_point(&stations[j + 1], xc),
+                ));
             }
         }
         let quarter_offset0 = stations.iter().map(|st| section_point(st, 0.25)).collect();
@@ -168,7 +171,8 @@ impl SurfaceLattice {
             let pl = ml.x + ml.rotation * l;
             let pr = mr.x + mr.rotation * r;
             out.colloc.push((pl + pr) * 0.5);
-            out.colloc_velocity.push((ml.point_velocity(&pl) + mr.point_velocity(&pr)) * 0.5);
+            out.colloc_velocity
+                .push((ml.point_velocity(&pl) + mr.point_velocity(&pr)) * 0.5);
         }
         for i in 0..self.m {
             for j in 0..self.n {
@@ -176,7 +180,8 @@ impl SurfaceLattice {
                 let nv = (c[2] - c[0]).cross(&(c[1] - c[3]));
                 let norm = nv.norm();
                 out.area.push(0.5 * norm);
-                out.normal.push(if norm > 0.0 { nv / norm } else { Vector3::z() });
+                out.normal
+                    .push(if norm > 0.0 { nv / norm } else { Vector3::z() });
             }
         }
         for (st, sm) in self.stations.iter().zip(&motions) {
@@ -196,6 +201,8 @@ impl SurfaceLattice {
 
     /// Trailing-edge ring vertices (vertex row M) of a state.
     pub fn trailing_edge(&self, st: &LatticeState) -> Vec<Vector3<f64>> {
-        (0..=self.n).map(|j| st.vertices[self.v(self.m, j)]).collect()
+        (0..=self.n)
+            .map(|j| st.vertices[self.v(self.m, j)])
+            .collect()
     }
 }

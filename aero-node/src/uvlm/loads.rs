@@ -12,9 +12,9 @@
 
 use super::lattice::{LatticeState, SurfaceLattice};
 use super::transfer::PointLoad;
-use super::wake::{grid_segments, Segment, SurfaceWake, WakeField};
+use super::wake::{Segment, SurfaceWake, WakeField};
 use crate::polar::SectionPolar;
-use crate::uvlm::induced::{segment_velocity, ExternalInduction};
+use crate::uvlm::induced::{ring_velocity, ExternalInduction};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -35,6 +35,50 @@ pub struct ColumnLoads {
     pub cm: f64,
     /// Total force on the column, N.
     pub force: [f64; 3],
+}
+
+/// Velocity induced at every force-segment midpoint by every bound ring of unit circulation,
+/// kept while the bound lattice is bit-for-bit unchanged (rigid geometry).
+#[derive(Default)]
+pub struct BoundInfluence {
+    key: Vec<u64>,
+    /// [point][ring], rings in the global order of the solve.
+    velocity: Vec<Vec<Vector3<f64>>>,
+}
+
+impl BoundInfluence {
+    fn refresh(
+        &mut self,
+        lattices: &[SurfaceLattice],
+        states: &[LatticeState],
+        points: &[Vector3<f64>],
+        core: f64,
+    ) {
+        let key: Vec<u64> = states
+            .iter()
+            .flat_map(|s| {
+                s.vertices
+                    .iter()
+                    .flat_map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()])
+            })
+            .chain(std::iter::once(core.to_bits()))
+            .collect();
+        if key == self.key && self.velocity.len() == points.len() {
+            return;
+        }
+        let rings: Vec<[Vector3<f64>; 4]> = lattices
+            .iter()
+            .zip(states)
+            .flat_map(|(l, st)| {
+                (0..l.m).flat_map(move |i| (0..l.n).map(move |j| l.ring(&st.vertices, i, j)))
+            })
+            .collect();
+        self.velocity = points
+            .par_iter()
+            .map(|p| rings.iter().map(|r| ring_velocity(p, r, core)).collect())
+            .collect();
+        self.key = key;
+    }
 }
 
 /// Everything the load evaluation reads.
@@ -72,15 +116,13 @@ struct ForceSegment {
 }
 
 /// Compute the loads.
-pub fn compute(inp: &LoadInput) -> LoadOutput {
-    // Bound segments for the induced velocity (all rings) and for the forces (net strength,
-    // the trailing-edge segment reduced by the newest wake row).
-    let mut bound_all: Vec<Segment> = vec![];
+pub fn compute(inp: &LoadInput, cache: &mut BoundInfluence) -> LoadOutput {
+    // Bound segments carrying forces (net strength; the trailing-edge segment shares its line
+    // with the newest wake row's leading segment).
     let mut force_segs: Vec<ForceSegment> = vec![];
     for (s, (lat, st)) in inp.lattices.iter().zip(inp.states).enumerate() {
         let g = &inp.gamma[s];
         let n = lat.n;
-        bound_all.extend(grid_segments(lat.m, n, &|i, j| st.vertices[lat.v(i, j)], &|i, j| g[i * n + j]));
         let w = &inp.wakes[s];
         let gw0 = |j: usize| if w.rows > 0 { w.gamma[j] } else { 0.0 };
         let gb = |i: isize, j: isize| -> f64 {
@@ -102,7 +144,11 @@ pub fn compute(inp: &LoadInput) -> LoadOutput {
                     surface: s,
                     station: j as f64 + 0.5,
                     cols: (j, None),
-                    seg: Segment { a: st.vertices[a], b: st.vertices[b], gamma: net },
+                    seg: Segment {
+                        a: st.vertices[a],
+                        b: st.vertices[b],
+                        gamma: net,
+                    },
                     va: st.vertex_velocity[a],
                     vb: st.vertex_velocity[b],
                 });
@@ -121,7 +167,11 @@ pub fn compute(inp: &LoadInput) -> LoadOutput {
                     surface: s,
                     station: j as f64,
                     cols,
-                    seg: Segment { a: st.vertices[a], b: st.vertices[b], gamma: net },
+                    seg: Segment {
+                        a: st.vertices[a],
+                        b: st.vertices[b],
+                        gamma: net,
+                    },
                     va: st.vertex_velocity[a],
                     vb: st.vertex_velocity[b],
                 });
@@ -129,9 +179,16 @@ pub fn compute(inp: &LoadInput) -> LoadOutput {
         }
     }
     let wake = WakeField::new(inp.wakes, false, inp.core, inp.theta);
+    let mids: Vec<Vector3<f64>> = force_segs
+        .iter()
+        .map(|f| (f.seg.a + f.seg.b) * 0.5)
+        .collect();
+    cache.refresh(inp.lattices, inp.states, &mids, inp.core);
+    let gamma_all: Vec<f64> = inp.gamma.iter().flatten().copied().collect();
     let forces: Vec<Vector3<f64>> = force_segs
         .par_iter()
-        .map(|fs| {
+        .zip(cache.velocity.par_iter())
+        .map(|(fs, infl)| {
             if fs.seg.gamma == 0.0 {
                 return Vector3::zeros();
             }
@@ -140,19 +197,28 @@ pub fn compute(inp: &LoadInput) -> LoadOutput {
             if let Some(e) = inp.external {
                 v += e.velocity(&p);
             }
-            for s in &bound_all {
-                v += segment_velocity(&p, &s.a, &s.b, inp.core) * s.gamma;
+            for (u, g) in infl.iter().zip(&gamma_all) {
+                v += u * *g;
             }
             v.cross(&(fs.seg.b - fs.seg.a)) * (inp.rho * fs.seg.gamma)
         })
         .collect();
     let mut points = Vec::with_capacity(force_segs.len());
-    let mut col_force: Vec<Vec<Vector3<f64>>> = inp.lattices.iter().map(|l| vec![Vector3::zeros(); l.n]).collect();
+    let mut col_force: Vec<Vec<Vector3<f64>>> = inp
+        .lattices
+        .iter()
+        .map(|l| vec![Vector3::zeros(); l.n])
+        .collect();
     let mut col_moment_pts: Vec<Vec<Vec<(Vector3<f64>, Vector3<f64>)>>> =
         inp.lattices.iter().map(|l| vec![vec![]; l.n]).collect();
     for (fs, f) in force_segs.iter().zip(&forces) {
         let p = (fs.seg.a + fs.seg.b) * 0.5;
-        points.push(PointLoad { surface: fs.surface, station: fs.station, point: p, force: *f });
+        points.push(PointLoad {
+            surface: fs.surface,
+            station: fs.station,
+            point: p,
+            force: *f,
+        });
         match fs.cols {
             (c, None) => {
                 col_force[fs.surface][c] += f;
@@ -175,7 +241,12 @@ pub fn compute(inp: &LoadInput) -> LoadOutput {
                     let c = lat.ring(&st.vertices, i, j);
                     let p = (c[0] + c[1] + c[2] + c[3]) * 0.25;
                     let f = st.normal[k] * (inp.rho * dg[s][k] * st.area[k]);
-                    points.push(PointLoad { surface: s, station: j as f64 + 0.5, point: p, force: f });
+                    points.push(PointLoad {
+                        surface: s,
+                        station: j as f64 + 0.5,
+                        point: p,
+                        force: f,
+                    });
                     col_force[s][j] += f;
                     col_moment_pts[s][j].push((p, f));
                 }
@@ -194,7 +265,9 @@ pub fn compute(inp: &LoadInput) -> LoadOutput {
             let cdir = (st.station_chord[j] + st.station_chord[j + 1]).normalize();
             let nrm = (st.station_normal[j] + st.station_normal[j + 1]).normalize();
             let chord = 0.5 * (lat.stations[j].chord + lat.stations[j + 1].chord);
-            let width = (st.station_point[j + 1] - st.station_point[j]).cross(&cdir).norm();
+            let width = (st.station_point[j + 1] - st.station_point[j])
+                .cross(&cdir)
+                .norm();
             let v = (inp.onflow)(&qp) - qv;
             let vp = v - e * v.dot(&e);
             let speed = vp.norm();
@@ -207,18 +280,31 @@ pub fn compute(inp: &LoadInput) -> LoadOutput {
             let q = 0.5 * inp.rho * speed * speed;
             let qcb = q * chord * width;
             let f = col_force[s][j];
-            let (cl, cdi) = if qcb > 0.0 { (f.dot(&l) / qcb, f.dot(&d) / qcb) } else { (0.0, 0.0) };
+            let (cl, cdi) = if qcb > 0.0 {
+                (f.dot(&l) / qcb, f.dot(&d) / qcb)
+            } else {
+                (0.0, 0.0)
+            };
             let (cdp, cl_clamped) = inp.polars[s].cd_from_cl(cl);
             clamped[s] |= cl_clamped;
             let fp = d * (qcb * cdp);
             if cdp != 0.0 {
-                points.push(PointLoad { surface: s, station: j as f64 + 0.5, point: qp, force: fp });
+                points.push(PointLoad {
+                    surface: s,
+                    station: j as f64 + 0.5,
+                    point: qp,
+                    force: fp,
+                });
             }
             let mut m = Vector3::zeros();
             for (p, fk) in &col_moment_pts[s][j] {
                 m += (p - qp).cross(fk);
             }
-            let cm = if qcb > 0.0 { m.dot(&e) / (qcb * chord) } else { 0.0 };
+            let cm = if qcb > 0.0 {
+                m.dot(&e) / (qcb * chord)
+            } else {
+                0.0
+            };
             let ft = f + fp;
             cols.push(ColumnLoads {
                 point: [qp.x, qp.y, qp.z],
@@ -234,5 +320,9 @@ pub fn compute(inp: &LoadInput) -> LoadOutput {
         }
         columns.push(cols);
     }
-    LoadOutput { points, columns, clamped }
+    LoadOutput {
+        points,
+        columns,
+        clamped,
+    }
 }

@@ -66,6 +66,7 @@ pub struct UvlmModel {
     pub gust: Option<GustConfig>,
     pub state: UvlmState,
     solver: AicSolver,
+    bound_influence: std::sync::Mutex<loads::BoundInfluence>,
 }
 
 impl UvlmModel {
@@ -86,14 +87,24 @@ impl UvlmModel {
             surfaces.push(surf);
         }
         if freestream.norm() == 0.0 {
-            return Err(AeroError::Config("the uvlm model needs a non-zero free stream".into()));
+            return Err(AeroError::Config(
+                "the uvlm model needs a non-zero free stream".into(),
+            ));
         }
         let rest = BeamMotion::at_rest(&geometry);
-        let states: Vec<LatticeState> = lattices.iter().map(|l| l.state(&geometry, &rest)).collect();
+        let states: Vec<LatticeState> =
+            lattices.iter().map(|l| l.state(&geometry, &rest)).collect();
         let state = UvlmState {
-            wakes: lattices.iter().zip(&states).map(|(l, s)| SurfaceWake::empty(&l.trailing_edge(s))).collect(),
+            wakes: lattices
+                .iter()
+                .zip(&states)
+                .map(|(l, s)| SurfaceWake::empty(&l.trailing_edge(s)))
+                .collect(),
             gamma: lattices.iter().map(|l| vec![0.0; l.panels()]).collect(),
-            vertices: states.iter().map(|s| s.vertices.iter().map(|v| [v.x, v.y, v.z]).collect()).collect(),
+            vertices: states
+                .iter()
+                .map(|s| s.vertices.iter().map(|v| [v.x, v.y, v.z]).collect())
+                .collect(),
             started: false,
         };
         Ok(UvlmModel {
@@ -107,6 +118,7 @@ impl UvlmModel {
             gust: cfg.gust.clone(),
             state,
             solver: AicSolver::default(),
+            bound_influence: Default::default(),
         })
     }
 
@@ -120,15 +132,26 @@ impl UvlmModel {
     }
 
     fn states(&self, m: &BeamMotion) -> Vec<LatticeState> {
-        self.lattices.iter().map(|l| l.state(&self.geometry, m)).collect()
+        self.lattices
+            .iter()
+            .map(|l| l.state(&self.geometry, m))
+            .collect()
     }
 
     /// Right-hand side −(onflow + external + wake − v_body)·n at every collocation point.
-    fn rhs(&self, states: &[LatticeState], t: f64, wake: Option<&WakeField>, ext: &ExternalInduction) -> Vec<f64> {
+    fn rhs(
+        &self,
+        states: &[LatticeState],
+        t: f64,
+        wake: Option<&WakeField>,
+        ext: &ExternalInduction,
+    ) -> Vec<f64> {
         let use_ext = self.settings.external_induction && !ext.is_empty();
         let pts: Vec<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> = states
             .iter()
-            .flat_map(|s| (0..s.colloc.len()).map(|k| (s.colloc[k], s.colloc_velocity[k], s.normal[k])))
+            .flat_map(|s| {
+                (0..s.colloc.len()).map(|k| (s.colloc[k], s.colloc_velocity[k], s.normal[k]))
+            })
             .collect();
         pts.par_iter()
             .map(|(p, v, n)| {
@@ -161,7 +184,13 @@ impl UvlmModel {
 
     /// Steady solution on a straight frozen wake of `rows` rows of length `step` each, all of
     /// the trailing-edge circulation. Returns the circulations and the wakes.
-    fn solve_steady(&mut self, states: &[LatticeState], step: Vector3<f64>, rows: usize, ext: &ExternalInduction) -> Result<(Vec<Vec<f64>>, Vec<SurfaceWake>)> {
+    fn solve_steady(
+        &mut self,
+        states: &[LatticeState],
+        step: Vector3<f64>,
+        rows: usize,
+        ext: &ExternalInduction,
+    ) -> Result<(Vec<Vec<f64>>, Vec<SurfaceWake>)> {
         let long = step * rows as f64;
         let kutta: Vec<Vec<[Vector3<f64>; 4]>> = self
             .lattices
@@ -169,11 +198,18 @@ impl UvlmModel {
             .zip(states)
             .map(|(l, s)| {
                 let te = l.trailing_edge(s);
-                (0..l.n).map(|j| [te[j], te[j + 1], te[j + 1] + long, te[j] + long]).collect()
+                (0..l.n)
+                    .map(|j| [te[j], te[j + 1], te[j + 1] + long, te[j] + long])
+                    .collect()
             })
             .collect();
         let rhs = self.rhs(states, 0.0, None, ext);
-        let geo = SolveGeometry { lattices: &self.lattices, states, kutta_rings: &kutta, core: self.settings.core_radius };
+        let geo = SolveGeometry {
+            lattices: &self.lattices,
+            states,
+            kutta_rings: &kutta,
+            core: self.settings.core_radius,
+        };
         let x = self.solver.solve(&geo, &rhs)?;
         let gamma = self.split(&x);
         let wakes = self
@@ -181,7 +217,14 @@ impl UvlmModel {
             .iter()
             .zip(states)
             .enumerate()
-            .map(|(s, (l, st))| SurfaceWake::straight(&l.trailing_edge(st), &step, rows, &self.te_gamma(s, &gamma[s])))
+            .map(|(s, (l, st))| {
+                SurfaceWake::straight(
+                    &l.trailing_edge(st),
+                    &step,
+                    rows,
+                    &self.te_gamma(s, &gamma[s]),
+                )
+            })
             .collect();
         Ok((gamma, wakes))
     }
@@ -190,31 +233,58 @@ impl UvlmModel {
         self.surfaces.iter().map(|s| &s.polar).collect()
     }
 
-    fn finish(&self, states: &[LatticeState], gamma: &[Vec<f64>], dgamma: Option<&[Vec<f64>]>, wakes: &[SurfaceWake], t: f64, ext: &ExternalInduction) -> UvlmStepResult {
+    fn finish(
+        &self,
+        states: &[LatticeState],
+        gamma: &[Vec<f64>],
+        dgamma: Option<&[Vec<f64>]>,
+        wakes: &[SurfaceWake],
+        t: f64,
+        ext: &ExternalInduction,
+    ) -> UvlmStepResult {
         let onflow = |p: &Vector3<f64>| self.onflow(p, t);
         let polars = self.polars();
         let use_ext = self.settings.external_induction && !ext.is_empty();
-        let out = loads::compute(&loads::LoadInput {
-            lattices: &self.lattices,
-            states,
-            gamma,
-            dgamma_dt: dgamma,
-            wakes,
-            polars: &polars,
-            external: if use_ext { Some(ext) } else { None },
-            onflow: &onflow,
-            rho: self.air_density,
-            core: self.settings.core_radius,
-            theta: self.settings.far_field_ratio,
-        });
+        let mut cache = match self.bound_influence.lock() {
+            Ok(g) => g,
+            Err(p) => p.into_inner(),
+        };
+        let out = loads::compute(
+            &loads::LoadInput {
+                lattices: &self.lattices,
+                states,
+                gamma,
+                dgamma_dt: dgamma,
+                wakes,
+                polars: &polars,
+                external: if use_ext { Some(ext) } else { None },
+                onflow: &onflow,
+                rho: self.air_density,
+                core: self.settings.core_radius,
+                theta: self.settings.far_field_ratio,
+            },
+            &mut cache,
+        );
+        drop(cache);
         let total_force = out.points.iter().map(|p| p.force).sum();
-        let nodal = transfer::to_nodes(&out.points, &self.lattices, states, self.geometry.position.len());
+        let nodal = transfer::to_nodes(
+            &out.points,
+            &self.lattices,
+            states,
+            self.geometry.position.len(),
+        );
         UvlmStepResult {
             loads: nodal,
             clamped: out.clamped,
             metrics: vec![
-                ("uvlm_wake_rows".into(), wakes.iter().map(|w| w.rows).max().unwrap_or(0) as f64),
-                ("uvlm_factorisations".into(), self.solver.factorisations as f64),
+                (
+                    "uvlm_wake_rows".into(),
+                    wakes.iter().map(|w| w.rows).max().unwrap_or(0) as f64,
+                ),
+                (
+                    "uvlm_factorisations".into(),
+                    self.solver.factorisations as f64,
+                ),
             ],
             columns: out.columns,
             total_force,
@@ -222,7 +292,10 @@ impl UvlmModel {
     }
 
     fn remember(&mut self, states: &[LatticeState]) {
-        self.state.vertices = states.iter().map(|s| s.vertices.iter().map(|v| [v.x, v.y, v.z]).collect()).collect();
+        self.state.vertices = states
+            .iter()
+            .map(|s| s.vertices.iter().map(|v| [v.x, v.y, v.z]).collect())
+            .collect();
     }
 
     /// Outputs at t0: the steady solution with a frozen wake of `wake_rows` rows (start =
@@ -233,7 +306,8 @@ impl UvlmModel {
         match self.settings.start {
             UvlmStart::Steady => {
                 let step = self.freestream * self.dt;
-                let (gamma, wakes) = self.solve_steady(&states, step, self.settings.wake_rows, ext)?;
+                let (gamma, wakes) =
+                    self.solve_steady(&states, step, self.settings.wake_rows, ext)?;
                 let r = self.finish(&states, &gamma, None, &wakes, 0.0, ext);
                 self.state.gamma = gamma;
                 self.state.wakes = wakes;
@@ -241,8 +315,17 @@ impl UvlmModel {
                 Ok(r)
             }
             UvlmStart::Impulsive => {
-                self.state.wakes = self.lattices.iter().zip(&states).map(|(l, s)| SurfaceWake::empty(&l.trailing_edge(s))).collect();
-                self.state.gamma = self.lattices.iter().map(|l| vec![0.0; l.panels()]).collect();
+                self.state.wakes = self
+                    .lattices
+                    .iter()
+                    .zip(&states)
+                    .map(|(l, s)| SurfaceWake::empty(&l.trailing_edge(s)))
+                    .collect();
+                self.state.gamma = self
+                    .lattices
+                    .iter()
+                    .map(|l| vec![0.0; l.panels()])
+                    .collect();
                 self.state.started = true;
                 Ok(UvlmStepResult {
                     loads: NodalLoadSet::zeros(self.geometry.position.len()),
@@ -271,10 +354,15 @@ impl UvlmModel {
     }
 
     /// One time step: beam motion `m` at time `t` (since t0), step `dt`.
-    pub fn step(&mut self, m: &BeamMotion, t: f64, dt: f64, ext: &ExternalInduction) -> Result<UvlmStepResult> {
+    pub fn step(
+        &mut self,
+        m: &BeamMotion,
+        t: f64,
+        dt: f64,
+        ext: &ExternalInduction,
+    ) -> Result<UvlmStepResult> {
         if !self.state.started {
-            let mut r = self.initial(m, ext)?;
-            r.metrics.push(("uvlm_implicit_initialisation".into(), 1.0));
+            self.initial(m, ext)?;
         }
         let states = self.states(m);
         // Convect the wake with the onflow (and the induced velocity for a free wake).
@@ -289,13 +377,21 @@ impl UvlmModel {
                     .iter()
                     .zip(&states)
                     .zip(prev_gamma)
-                    .flat_map(|((l, s), g)| wake::grid_segments(l.m, l.n, &|i, j| s.vertices[l.v(i, j)], &|i, j| g[i * l.n + j]))
+                    .flat_map(|((l, s), g)| {
+                        wake::grid_segments(l.m, l.n, &|i, j| s.vertices[l.v(i, j)], &|i, j| {
+                            g[i * l.n + j]
+                        })
+                    })
                     .collect()
             } else {
                 vec![]
             };
-            let snapshot = wakes.clone();
-            let field = if free { Some(WakeField::new(&snapshot, false, core, theta)) } else { None };
+            let snapshot = if free { wakes.clone() } else { vec![] };
+            let field = if free {
+                Some(WakeField::new(&snapshot, false, core, theta))
+            } else {
+                None
+            };
             let vel = |p: &Vector3<f64>| {
                 let mut v = self.onflow(p, t);
                 if let Some(f) = &field {
@@ -321,14 +417,30 @@ impl UvlmModel {
         }
         let no_kutta: Vec<Vec<[Vector3<f64>; 4]>> = vec![vec![]; self.lattices.len()];
         let rhs = {
-            let field = WakeField::new(&wakes, false, self.settings.core_radius, self.settings.far_field_ratio);
+            let field = WakeField::new(
+                &wakes,
+                false,
+                self.settings.core_radius,
+                self.settings.far_field_ratio,
+            );
             self.rhs(&states, t, Some(&field), ext)
         };
-        let geo = SolveGeometry { lattices: &self.lattices, states: &states, kutta_rings: &no_kutta, core: self.settings.core_radius };
+        let geo = SolveGeometry {
+            lattices: &self.lattices,
+            states: &states,
+            kutta_rings: &no_kutta,
+            core: self.settings.core_radius,
+        };
         let x = self.solver.solve(&geo, &rhs)?;
         let gamma = self.split(&x);
         let dgamma: Option<Vec<Vec<f64>>> = if self.settings.unsteady_loads {
-            Some(gamma.iter().zip(&self.state.gamma).map(|(g, g0)| g.iter().zip(g0).map(|(a, b)| (a - b) / dt).collect()).collect())
+            Some(
+                gamma
+                    .iter()
+                    .zip(&self.state.gamma)
+                    .map(|(g, g0)| g.iter().zip(g0).map(|(a, b)| (a - b) / dt).collect())
+                    .collect(),
+            )
         } else {
             None
         };
@@ -374,13 +486,19 @@ impl UvlmModel {
 
     /// Restore a state saved by [`UvlmModel::save_json`].
     pub fn restore_json(&mut self, v: &serde_json::Value) -> Result<()> {
-        let st: UvlmState = serde_json::from_value(v.clone()).map_err(|e| AeroError::State(e.to_string()))?;
+        let st: UvlmState =
+            serde_json::from_value(v.clone()).map_err(|e| AeroError::State(e.to_string()))?;
         if st.wakes.len() != self.lattices.len() || st.gamma.len() != self.lattices.len() {
-            return Err(AeroError::State("saved state has a different number of surfaces".into()));
+            return Err(AeroError::State(
+                "saved state has a different number of surfaces".into(),
+            ));
         }
         for (s, l) in self.lattices.iter().enumerate() {
             if st.gamma[s].len() != l.panels() || st.wakes[s].cols != l.n {
-                return Err(AeroError::State(format!("saved state does not match surface `{}`", l.name)));
+                return Err(AeroError::State(format!(
+                    "saved state does not match surface `{}`",
+                    l.name
+                )));
             }
         }
         self.state = st;

@@ -8,6 +8,7 @@
 //! 2. station loads go linearly to the nodes of the beam element the station lies on:
 //!    (1−w)·(F_s, M_s) to node a and w·(F_s, M_s) to node b (the linear transfer for differing
 //!    aerodynamic and structural spanwise stations).
+//!
 //! Both steps preserve the virtual work, the total force and the total moment about any point.
 
 use super::lattice::{LatticeState, SurfaceLattice};
@@ -39,7 +40,10 @@ pub fn to_nodes(
     node_count: usize,
 ) -> NodalLoadSet {
     // Step 1: to the aerodynamic stations.
-    let mut sf: Vec<Vec<Vector3<f64>>> = lattices.iter().map(|l| vec![Vector3::zeros(); l.n + 1]).collect();
+    let mut sf: Vec<Vec<Vector3<f64>>> = lattices
+        .iter()
+        .map(|l| vec![Vector3::zeros(); l.n + 1])
+        .collect();
     let mut sm = sf.clone();
     for pl in loads {
         let lat = &lattices[pl.surface];

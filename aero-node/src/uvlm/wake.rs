@@ -43,7 +43,12 @@ impl SurfaceWake {
 
     /// A straight frozen wake of `rows` rows, row r at te + r·step, with the circulation of each
     /// column equal to `gamma_te[j]` (the steady Kutta condition).
-    pub fn straight(te: &[Vector3<f64>], step: &Vector3<f64>, rows: usize, gamma_te: &[f64]) -> Self {
+    pub fn straight(
+        te: &[Vector3<f64>],
+        step: &Vector3<f64>,
+        rows: usize,
+        gamma_te: &[f64],
+    ) -> Self {
         let cols = te.len() - 1;
         let mut vertices = Vec::with_capacity((rows + 1) * (cols + 1));
         for r in 0..=rows {
@@ -146,7 +151,11 @@ pub fn grid_segments(
         for j in 0..cols {
             let s = g(r as isize, j as isize) - g(r as isize - 1, j as isize);
             if s != 0.0 {
-                out.push(Segment { a: vx(r, j), b: vx(r, j + 1), gamma: s });
+                out.push(Segment {
+                    a: vx(r, j),
+                    b: vx(r, j + 1),
+                    gamma: s,
+                });
             }
         }
     }
@@ -155,7 +164,11 @@ pub fn grid_segments(
         for r in 0..rows {
             let s = g(r as isize, j as isize - 1) - g(r as isize, j as isize);
             if s != 0.0 {
-                out.push(Segment { a: vx(r, j), b: vx(r + 1, j), gamma: s });
+                out.push(Segment {
+                    a: vx(r, j),
+                    b: vx(r + 1, j),
+                    gamma: s,
+                });
             }
         }
     }
@@ -231,12 +244,13 @@ impl<'a> WakeField<'a> {
                 f.roots.push(root);
             } else {
                 let cols = w.cols;
-                let segs = grid_segments(
-                    w.rows,
-                    cols,
-                    &|r, j| w.vertex(r, j),
-                    &|r, j| if r < r_first { 0.0 } else { w.gamma[r * cols + j] },
-                );
+                let segs = grid_segments(w.rows, cols, &|r, j| w.vertex(r, j), &|r, j| {
+                    if r < r_first {
+                        0.0
+                    } else {
+                        w.gamma[r * cols + j]
+                    }
+                });
                 f.segments.extend(segs);
             }
         }
@@ -261,7 +275,11 @@ impl<'a> WakeField<'a> {
                 centre_g += cen;
             }
         }
-        let centre = if wsum > 0.0 { centre_w / wsum } else { centre_g / count };
+        let centre = if wsum > 0.0 {
+            centre_w / wsum
+        } else {
+            centre_g / count
+        };
         let mut radius: f64 = 0.0;
         for r in r0..=r1 {
             for j in c0..=c1 {

@@ -84,7 +84,15 @@ pub fn loads_of(ex: &v1::Exchange) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
     assert_eq!(l.source, "aero");
     assert_eq!(l.frame, v1::Frame::Body as i32);
     assert_eq!(l.kind, v1::LoadKind::Dead as i32);
-    let f = l.force.chunks_exact(3).map(|c| Vector3::new(c[0], c[1], c[2])).collect();
-    let m = l.moment.chunks_exact(3).map(|c| Vector3::new(c[0], c[1], c[2])).collect();
+    let f = l
+        .force
+        .chunks_exact(3)
+        .map(|c| Vector3::new(c[0], c[1], c[2]))
+        .collect();
+    let m = l
+        .moment
+        .chunks_exact(3)
+        .map(|c| Vector3::new(c[0], c[1], c[2]))
+        .collect();
     (f, m)
 }

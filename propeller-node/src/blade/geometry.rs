@@ -27,7 +27,11 @@ pub struct Station {
 
 impl BladeGeometry {
     /// From a CSV with columns `r_over_R`, `c_over_R`, `beta_deg`, scaled to tip radius `radius`.
-    pub fn from_csv(files: &CaseFiles, path: &str, radius: f64) -> Result<BladeGeometry, PropellerError> {
+    pub fn from_csv(
+        files: &CaseFiles,
+        path: &str,
+        radius: f64,
+    ) -> Result<BladeGeometry, PropellerError> {
         let csv = Csv::parse(files.text(path)?, path)?;
         let col = |n: &str| {
             csv.column(&[n]).ok_or_else(|| PropellerError::File {
@@ -42,17 +46,31 @@ impl BladeGeometry {
         Ok(BladeGeometry {
             radius,
             chord_over_r: Table1::new(r.clone(), csv.col(jc), path)?,
-            beta: Table1::new(r, csv.col(jb).iter().map(|b| b.to_radians()).collect(), path)?,
+            beta: Table1::new(
+                r,
+                csv.col(jb).iter().map(|b| b.to_radians()).collect(),
+                path,
+            )?,
         })
     }
 
     /// `segments` stations from r_hub = `hub_fraction`·R to R, uniform in r (or cosine-spaced
     /// towards the root and tip when `cosine`), twist raised by `pitch` (rad).
-    pub fn stations(&self, segments: usize, hub_fraction: f64, cosine: bool, pitch: f64) -> Vec<Station> {
+    pub fn stations(
+        &self,
+        segments: usize,
+        hub_fraction: f64,
+        cosine: bool,
+        pitch: f64,
+    ) -> Vec<Station> {
         let r0 = hub_fraction * self.radius;
         let edge = |k: usize| {
             let s = k as f64 / segments as f64;
-            let s = if cosine { 0.5 * (1.0 - (std::f64::consts::PI * s).cos()) } else { s };
+            let s = if cosine {
+                0.5 * (1.0 - (std::f64::consts::PI * s).cos())
+            } else {
+                s
+            };
             r0 + s * (self.radius - r0)
         };
         (0..segments)

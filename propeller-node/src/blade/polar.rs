@@ -36,7 +36,11 @@ pub struct Polar {
 impl Polar {
     /// From a CSV with columns `alpha_deg`, `cl`, `cd`, optional `cm` and optional `re`
     /// (rows grouped by Re; without an `re` column the table is at `default_re`).
-    pub fn from_csv(files: &CaseFiles, path: &str, default_re: f64) -> Result<Polar, PropellerError> {
+    pub fn from_csv(
+        files: &CaseFiles,
+        path: &str,
+        default_re: f64,
+    ) -> Result<Polar, PropellerError> {
         let csv = Csv::parse(files.text(path)?, path)?;
         let col = |names: &[&str]| {
             csv.column(names).ok_or_else(|| PropellerError::File {
@@ -59,14 +63,22 @@ impl Polar {
         res.sort_by(f64::total_cmp);
         let mut tables = Vec::new();
         for &re in &res {
-            let rows: Vec<&Vec<f64>> = csv.rows.iter().filter(|r| jr.map_or(default_re, |j| r[j]) == re).collect();
+            let rows: Vec<&Vec<f64>> = csv
+                .rows
+                .iter()
+                .filter(|r| jr.map_or(default_re, |j| r[j]) == re)
+                .collect();
             let a: Vec<f64> = rows.iter().map(|r| r[ja].to_radians()).collect();
             let what = format!("{path} (Re = {re})");
             tables.push(ReTable {
                 re,
                 cl: Table1::new(a.clone(), rows.iter().map(|r| r[jl]).collect(), &what)?,
                 cd: Table1::new(a.clone(), rows.iter().map(|r| r[jd]).collect(), &what)?,
-                cm: Table1::new(a, rows.iter().map(|r| jm.map_or(0.0, |j| r[j])).collect(), &what)?,
+                cm: Table1::new(
+                    a,
+                    rows.iter().map(|r| jm.map_or(0.0, |j| r[j])).collect(),
+                    &what,
+                )?,
             });
         }
         Ok(Polar {
@@ -98,7 +110,12 @@ impl Polar {
             let t = (re - a.re) / (b.re - a.re);
             let (la, da, ma, ca) = one(a);
             let (lb, db, mb, cb) = one(b);
-            (la + t * (lb - la), da + t * (db - da), ma + t * (mb - ma), ca || cb)
+            (
+                la + t * (lb - la),
+                da + t * (db - da),
+                ma + t * (mb - ma),
+                ca || cb,
+            )
         };
         Coefficients {
             cl,
@@ -122,7 +139,11 @@ mod tests {
         let mut f = CaseFiles::default();
         f.insert(
             "p.csv",
-            include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/../cases/propellers/naca4412_re1.5e6_polar.csv")).to_vec(),
+            include_bytes!(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../cases/propellers/naca4412_re1.5e6_polar.csv"
+            ))
+            .to_vec(),
         );
         let p = Polar::from_csv(&f, "p.csv", 1.5e6).unwrap();
         let c = p.eval(0.0, 1.5e6);

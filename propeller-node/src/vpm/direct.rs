@@ -12,7 +12,14 @@ pub fn induced_direct(targets: &[[f64; 3]], src: Sources<'_>) -> Vec<Induced> {
         .map(|x| {
             let mut out = Induced::default();
             for p in 0..src.x.len() {
-                particle_induced(x, &src.x[p], &src.alpha[p], src.sigma[p], &mut out.u, &mut out.grad);
+                particle_induced(
+                    x,
+                    &src.x[p],
+                    &src.alpha[p],
+                    src.sigma[p],
+                    &mut out.u,
+                    &mut out.grad,
+                );
             }
             out
         })

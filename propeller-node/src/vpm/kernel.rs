@@ -107,7 +107,13 @@ pub fn particle_induced(
 
 /// Velocity only (for targets that need no gradient).
 #[inline]
-pub fn particle_velocity(x: &[f64; 3], xp: &[f64; 3], alpha: &[f64; 3], sigma: f64, u: &mut [f64; 3]) {
+pub fn particle_velocity(
+    x: &[f64; 3],
+    xp: &[f64; 3],
+    alpha: &[f64; 3],
+    sigma: f64,
+    u: &mut [f64; 3],
+) {
     let r = [x[0] - xp[0], x[1] - xp[1], x[2] - xp[2]];
     let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
     if r2 == 0.0 {
@@ -146,7 +152,11 @@ mod tests {
         let xp = [0.1, -0.2, 0.05];
         let al = [0.3, -0.7, 0.2];
         let s = 0.05;
-        for x in [[0.13, -0.17, 0.09], [0.5, 0.1, -0.3], [0.1001, -0.2, 0.0502]] {
+        for x in [
+            [0.13, -0.17, 0.09],
+            [0.5, 0.1, -0.3],
+            [0.1001, -0.2, 0.0502],
+        ] {
             let mut u = [0.0; 3];
             let mut g = [[0.0; 3]; 3];
             particle_induced(&x, &xp, &al, s, &mut u, &mut g);
@@ -163,7 +173,11 @@ mod tests {
                 for i in 0..3 {
                     let fd = (ua[i] - ub[i]) / (2.0 * h);
                     let scale = g.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-                    assert!((fd - g[i][l]).abs() < 1e-5 * scale, "x={x:?} i={i} l={l}: {fd} vs {}", g[i][l]);
+                    assert!(
+                        (fd - g[i][l]).abs() < 1e-5 * scale,
+                        "x={x:?} i={i} l={l}: {fd} vs {}",
+                        g[i][l]
+                    );
                 }
             }
         }

@@ -21,7 +21,11 @@ fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
@@ -58,8 +62,7 @@ impl Segments {
             if den < 1e-300 || n1 < 1e-300 || n2 < 1e-300 {
                 continue;
             }
-            let f = self.gamma[k] / (4.0 * PI * den)
-                * (dot(&r0, &r1) / n1 - dot(&r0, &r2) / n2);
+            let f = self.gamma[k] / (4.0 * PI * den) * (dot(&r0, &r1) / n1 - dot(&r0, &r2) / n2);
             for i in 0..3 {
                 u[i] += f * c[i];
             }

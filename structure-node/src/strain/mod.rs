@@ -65,3 +65,5 @@ pub enum StrainError {
 
 #[cfg(test)]
 mod verification;
+#[cfg(test)]
+mod diag_tmp;

@@ -1,0 +1,68 @@
+//! Format stability: the committed sample recording still reads, replays into
+//! every node bit for bit, and resumes. A change that breaks this must bump the
+//! protocol version (see recordings/samples/README.md).
+
+use recordings::Recording;
+use slipstream_tests::{slipstream, stderr, workspace, Scratch};
+
+fn sample() -> std::path::PathBuf {
+    workspace().join("recordings/samples/quickstart-v1.mcap")
+}
+
+#[test]
+fn the_sample_recording_reads_with_every_channel() {
+    let rec = Recording::open(&sample()).expect("the v1 sample reads");
+    assert!(rec.truncated.is_none());
+    let meta = rec.metadata_named(recordings::RUN_METADATA).unwrap();
+    assert_eq!(
+        meta["protocol_version"],
+        schemas::PROTOCOL_VERSION.to_string(),
+        "the protocol version changed: add a sample of the new version and keep this one as an old one"
+    );
+    for role in ["structure", "aero", "propeller"] {
+        assert_eq!(rec.on(&format!("{role}/step/reply")).count(), 250, "{role}");
+        assert_eq!(rec.on(&format!("{role}/save/reply")).count(), 2, "{role}");
+    }
+}
+
+#[test]
+fn the_sample_recording_replays_into_every_node_bit_for_bit() {
+    for role in ["structure", "aero", "propeller"] {
+        let o = slipstream(&[
+            "replay",
+            sample().to_str().unwrap(),
+            "--node",
+            role,
+            "--json",
+        ]);
+        assert!(o.status.success(), "{role}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["differing_values"], 0, "{role}");
+        assert_eq!(v["steps"], 250, "{role}");
+    }
+}
+
+#[test]
+fn the_sample_recording_resumes_from_its_checkpoint() {
+    let s = Scratch::new("sample-resume");
+    let out = s.path("resumed.mcap");
+    let o = slipstream(&[
+        "run",
+        "--resume",
+        sample().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let a = Recording::open(&sample()).unwrap();
+    let b = Recording::open(&out).unwrap();
+    // The latest checkpoint is at step 200: steps 200..250 again, bit for bit.
+    let tail = |r: &Recording| -> Vec<(String, u64, Vec<u8>)> {
+        slipstream_tests::comparable_payloads(r)
+            .into_iter()
+            .filter(|(_, t, _)| *t >= 2_000_000_000)
+            .collect()
+    };
+    assert_eq!(tail(&b).len(), 50 * 3 * 2);
+    assert!(tail(&a) == tail(&b));
+}
