@@ -100,6 +100,8 @@ pub struct RemoteNode {
     liveliness: Liveliness,
     /// The process, when the coordinator spawned it.
     pub child: Option<Child>,
+    /// A declared querier for the step verb (the hot path), with its timeout.
+    step_querier: Option<(Duration, zenoh::query::Querier<'static>)>,
 }
 
 /// How often a pending query checks the node's liveliness and process.
@@ -113,6 +115,7 @@ impl RemoteNode {
             session,
             liveliness,
             child: None,
+            step_querier: None,
         }
     }
 
@@ -175,15 +178,34 @@ impl RemoteNode {
         timeout: Duration,
     ) -> Result<Pending, NodeError> {
         let key = keys::node_verb(&self.run, &self.role, verb);
-        let replies = self
-            .session
-            .get(&key)
-            .payload(req.encode_to_vec())
-            .target(QueryTarget::All)
-            .consolidation(ConsolidationMode::None)
-            .timeout(timeout)
-            .wait()
-            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        let replies = if verb == Verb::Step {
+            // Steps go through a declared querier: its routing is resolved once.
+            if self.step_querier.as_ref().is_none_or(|(t, _)| *t != timeout) {
+                let q = self
+                    .session
+                    .declare_querier(key)
+                    .target(QueryTarget::All)
+                    .consolidation(ConsolidationMode::None)
+                    .timeout(timeout)
+                    .wait()
+                    .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+                self.step_querier = Some((timeout, q));
+            }
+            let (_, q) = self.step_querier.as_ref().expect("declared above");
+            q.get()
+                .payload(req.encode_to_vec())
+                .wait()
+                .map_err(|e| NodeError::Zenoh(e.to_string()))?
+        } else {
+            self.session
+                .get(&key)
+                .payload(req.encode_to_vec())
+                .target(QueryTarget::All)
+                .consolidation(ConsolidationMode::None)
+                .timeout(timeout)
+                .wait()
+                .map_err(|e| NodeError::Zenoh(e.to_string()))?
+        };
         Ok(Pending {
             verb,
             replies,

@@ -214,3 +214,61 @@ fn killed_node_is_named_and_the_run_stops_within_two_seconds() {
         );
     }
 }
+
+/// A node that speaks another protocol version is refused before configure, with
+/// both versions named. The node here is a stand-in written with zenoh directly,
+/// as a third-party node in another language would be.
+#[test]
+fn a_node_of_another_protocol_version_is_refused_naming_both() {
+    use prost::Message;
+    use zenoh::Wait;
+    let s = Scratch::new("protocol-version");
+    let case = case_with(&s, "c.toml", |c| {
+        c.replace("[nodes.aero]\nmodel = \"null\"", "[nodes.aero]\nmodel = \"null\"\nremote = true")
+            .replace("step_timeout_s = 5.0", "step_timeout_s = 5.0\njoin_timeout_s = 10.0")
+    });
+    let port = runtime::session::free_port("127.0.0.1").unwrap();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let run = format!("pv-{}", std::process::id());
+    let coordinator = Command::new(bin("slipstream"))
+        .args(["run", &case, "--out", &s.path("o.mcap").to_string_lossy()])
+        .args(["--listen", &ep, "--run-id", &run])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The stand-in aero node: answers `describe` claiming protocol version 99.
+    let session = runtime::session::open(
+        &runtime::session::Endpoints { connect: vec![ep], listen: vec![] },
+        None,
+    )
+    .unwrap();
+    let queryable = session
+        .declare_queryable(format!("slipstream/{run}/node/aero/*"))
+        .callback(|q| {
+            let d = schemas::v1::NodeDescription {
+                role: "aero".into(),
+                model: String::new(),
+                version: "9.9.9".into(),
+                protocol_version: 99,
+                models: vec!["null".into()],
+                ..Default::default()
+            };
+            let _ = q.reply(q.key_expr().clone(), d.encode_to_vec()).wait();
+        })
+        .wait()
+        .unwrap();
+    let _token = session
+        .liveliness()
+        .declare_token(schemas::keys::alive(&run, "aero"))
+        .wait()
+        .unwrap();
+    let out = coordinator.wait_with_output().unwrap();
+    drop(queryable);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("aero node speaks protocol version 99")
+            && err.contains(&format!("coordinator speaks {}", schemas::PROTOCOL_VERSION)),
+        "{err}"
+    );
+}

@@ -66,3 +66,31 @@ fn the_sample_recording_resumes_from_its_checkpoint() {
     assert_eq!(tail(&b).len(), 50 * 3 * 2);
     assert!(tail(&a) == tail(&b));
 }
+
+/// The identification reads the sample's loads and displacements. (Format check only:
+/// 1 s of response after the step is too short to pin the 0.36 Hz bending mode; the
+/// physics of the identification is tested in identify.rs.)
+#[test]
+fn the_sample_recording_identifies() {
+    let s = Scratch::new("sample-identify");
+    let json = s.path("id.json");
+    let o = slipstream(&[
+        "identify",
+        sample().to_str().unwrap(),
+        "--pod",
+        "3",
+        "--order",
+        "6",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let modes = v["modes"].as_array().expect("modes array");
+    assert!(!modes.is_empty());
+    for m in modes {
+        assert!(m["frequency_hz"].as_f64().unwrap() > 0.0);
+        assert!(m["damping_ratio"].is_number());
+        assert!(m["shape"].is_array());
+    }
+}

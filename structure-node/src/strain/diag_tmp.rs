@@ -38,10 +38,17 @@ fn diag_newton() {
         }
         j
     };
+    let top = |v: &[f64], what: &str| {
+        let mut idx: Vec<usize> = (0..n).collect();
+        idx.sort_by(|&a, &bb| v[bb].abs().total_cmp(&v[a].abs()));
+        println!("{what}: {:?}", &idx[..8].iter().map(|&i| (i/4, i%4, v[i])).collect::<Vec<_>>());
+    };
+    top(&e0, "e0"); top(&v0, "v0"); top(&a0, "a0");
     let kin = super::kinematics::Kinematics::evaluate(&sys.beam, &eps_p);
     let m = super::inertia::MassPoints::new(&sys.beam, &kin).generalised_mass(&sys.beam, &kin);
     let tmod = &m / (b * dt * dt) + &sys.stiffness;
     let jfull = fdjac(&eps_p);
+    if true { let lu = Lu::new(&tmod, "t").unwrap(); let r = res(&eps_p); let dx = lu.solve(&r, "t").unwrap(); top(&dx, "dx0"); top(&r, "r0"); let mut e=eps_p.clone(); for it in 0..6 { let r=res(&e); let dx=Lu::new(&fdjac(&e),"j").unwrap().solve(&r,"j").unwrap(); for (a,d) in e.iter_mut().zip(&dx) {*a-=d;} } let d: Vec<f64> = e.iter().zip(&eps_p).map(|(a,b)| a-b).collect(); top(&d, "sol-pred"); return; }
     let diff = &jfull - &tmod;
     println!("|Tmod| {:.3e} |J| {:.3e} |J-Tmod| {:.3e}", tmod.amax(), jfull.amax(), diff.amax());
     // iteration matrix spectral radius estimate: power iteration on I - Tmod^-1 J
@@ -66,6 +73,7 @@ fn diag_newton() {
         for it in 0..12 {
             let r = res(&eps);
             let dx = match mode { 0 => lu.solve(&r, "t").unwrap(), 1 => luf.solve(&r, "j").unwrap(), _ => Lu::new(&fdjac(&eps), "j").unwrap().solve(&r, "j").unwrap() };
+            if it == 0 { top(&dx, "dx0"); top(&r, "r0"); }
             let dm = dx.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
             for (e, d) in eps.iter_mut().zip(&dx) { *e -= d; }
             let em = eps.iter().fold(0.0_f64, |a, v| a.max(v.abs()));

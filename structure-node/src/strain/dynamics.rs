@@ -19,6 +19,9 @@ use super::model::StrainBeam;
 use super::system::StrainSystem;
 use super::StrainError;
 
+/// Contraction of the relative increment above which the tangent is rebuilt at the iterate.
+const REFACTOR_RATIO: f64 = 0.25;
+
 /// State of the integrator at one instant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DynamicState {
@@ -174,6 +177,7 @@ impl StrainSystem {
         let scale_k = 1.0 + g / (b * dt) * self.damping_beta;
         let emax0 = e0.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         let mut last = f64::INFINITY;
+        let mut prev = f64::INFINITY;
         let mut own: Option<Cholesky> = None;
         for it in 1..=max_iterations {
             let (rate, acc) = newmark(&eps);
@@ -185,7 +189,10 @@ impl StrainSystem {
                     increment: f64::NAN,
                 });
             }
-            if given.is_none() && own.is_none() {
+            // Refactor at the current iterate while the contraction is slow (the tangent of
+            // the predictor misses how M_FF(ε) changes over the step).
+            let slow = last > REFACTOR_RATIO * prev;
+            if given.is_none() && (own.is_none() || slow) {
                 let m = masses.generalised_mass(&self.beam, &kin);
                 let tangent = m / (b * dt * dt) + &self.stiffness * scale_k;
                 own = Some(Cholesky::new(&tangent, "dynamic tangent")?);
@@ -200,7 +207,7 @@ impl StrainSystem {
                 dmax = dmax.max(d.abs());
             }
             let emax = eps.iter().fold(emax0, |m, v| m.max(v.abs())).max(1e-12);
-            let prev = last;
+            prev = last;
             last = dmax / emax;
             // Converged, or stalled at the round-off floor of the finite-difference velocity
             // terms (no longer shrinking, and within 100× the tolerance).
