@@ -167,6 +167,7 @@ fn in_process(case: &LoadedCase, out: &Path) -> f64 {
 }
 
 fn main() {
+    runtime::init_logging();
     let dir = std::env::temp_dir().join(format!("slipstream-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let case = LoadedCase::parse(&dir.join("bench.toml"), case_text()).unwrap();

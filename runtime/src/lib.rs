@@ -34,8 +34,22 @@ pub struct ServeArgs {
     pub zenoh_config: Option<PathBuf>,
 }
 
-/// Log to stderr through `tracing`, filtered by `RUST_LOG` (default: warnings and errors; zenoh's own: errors).
+/// Zenoh's runtime layout for Slipstream's processes, unless the user sets `ZENOH_RUNTIME`:
+/// every zenoh task on one runtime (rx, tx, acceptor and network hand over to the
+/// application runtime). A node or coordinator exchanges one query at a time, so the
+/// thread hops between zenoh's separate runtimes cost more than they save: measured
+/// with `cargo bench -p coordinator --bench coupling`, about a third of the step time.
+pub const ZENOH_RUNTIME_LAYOUT: &str =
+    "(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app))";
+
+/// Call first in `main` (before any thread starts): sets the zenoh runtime layout and
+/// logs to stderr through `tracing`, filtered by `RUST_LOG` (default: warnings and
+/// errors; zenoh's own: errors).
 pub fn init_logging() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // Single-threaded at this point: nothing else reads the environment concurrently.
+        std::env::set_var("ZENOH_RUNTIME", ZENOH_RUNTIME_LAYOUT);
+    }
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,zenoh=error"));
     let _ = tracing_subscriber::fmt()

@@ -82,14 +82,17 @@ fn modal(
         return Ok(());
     }
     if about_static {
-        anyhow::bail!("--about static needs the strain-based model (the linear model has no deformed state)");
+        anyhow::bail!(
+            "--about static needs the strain-based model (the linear model has no deformed state)"
+        );
     }
     let count = modes.unwrap_or(case.config.modes);
     let path = case_path.display().to_string();
     let modes = match model {
         "linear-modal" => {
             let beam = case.linear_beam(&path)?;
-            beam.modes(count).with_context(|| format!("{path}: modal analysis"))?
+            beam.modes(count)
+                .with_context(|| format!("{path}: modal analysis"))?
         }
         other => anyhow::bail!("{path}: unknown structure model '{other}'"),
     };
@@ -139,6 +142,8 @@ fn main() -> anyhow::Result<()> {
             out,
             t_end,
             dt,
-        } => Ok(structure_node::strain::driver::run_dynamic(&case, &out, t_end, dt)?),
+        } => Ok(structure_node::strain::driver::run_dynamic(
+            &case, &out, t_end, dt,
+        )?),
     }
 }

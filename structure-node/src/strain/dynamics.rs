@@ -4,9 +4,14 @@
 //! method with Newton iterations per step (ref: shared/reference/strain-beam.md "Equations of
 //! motion"; Newmark, J. Eng. Mech. Div. 85, 1959).
 //!
-//! Tangent used by Newton: M_FF/(β_N·h²) + γ_N/(β_N·h)·β·K_FF + K_FF. The load stiffness and the
-//! derivatives of the velocity terms are left out of the tangent (not of the residual), so the
-//! iterations converge to the exact discrete equations, linearly at a small rate.
+//! Tangent used by Newton: M_FF(ε)/(β_N·h²) + γ_N/(β_N·h)·β·K_FF + K_FF, factored at the
+//! predictor and rebuilt at the current iterate whenever the relative increment shrinks by less
+//! than [`REFACTOR_RATIO`] per iteration (M_FF changes over a step of a moving flexible wing).
+//! The load stiffness and the derivatives of the velocity terms are left out of the tangent (not
+//! of the residual), so the iterations converge to the exact discrete equations, linearly at a
+//! small rate. Undamped stiff local modes ringing at the Nyquist frequency make those missing
+//! terms (∂M_FF/∂ε·ε̈ at |ε̈| ~ 1e7) dominate the tangent, which is why the default Newmark
+//! parameters carry a little numerical dissipation ([`super::StrainSettings`]).
 
 use nalgebra::Vector6;
 use serde::{Deserialize, Serialize};
@@ -132,7 +137,8 @@ impl StrainSystem {
     }
 
     /// One Newmark step of length `dt` with the loads held at their given values: modified
-    /// Newton iterations with the tangent factored once, at the predictor.
+    /// Newton iterations with the tangent factored at the predictor and rebuilt while the
+    /// iterations contract slowly.
     pub fn step(
         &self,
         state: &DynamicState,

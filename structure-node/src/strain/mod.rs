@@ -65,5 +65,3 @@ pub enum StrainError {
 
 #[cfg(test)]
 mod verification;
-#[cfg(test)]
-mod diag_tmp;

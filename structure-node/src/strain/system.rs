@@ -22,11 +22,18 @@ fn default_max_iterations() -> usize {
 fn default_tolerance() -> f64 {
     1e-10
 }
+/// Newmark γ = ½ + α with α = 0.02 and β = ¼·(1 + α)²: the average-acceleration rule with a
+/// little numerical dissipation. The undissipated rule (α = 0) lets step-excited stiff local
+/// modes (ω·dt ≫ 1, e.g. the torsion of X-HALE's loaded tip element, ω·dt ≈ 44 at dt = 0.01 s)
+/// ring at the Nyquist frequency with no decay; through the geometric nonlinearity their
+/// accelerations (|ε̈| ~ 1e7) feed energy back and wreck the Newton iterations. α = 0.02 damps
+/// them by 3.8 % per step while the damping ratio it adds to a mode is about α·ω·dt/2
+/// (4e-3 at 6.6 Hz, dt = 0.01 s); it leaves the rule's period error (−Ω²/12) unchanged.
 fn default_gamma() -> f64 {
-    0.5
+    0.52
 }
 fn default_beta() -> f64 {
-    0.25
+    0.25 * 1.02 * 1.02
 }
 fn default_dynamic_iterations() -> usize {
     30
@@ -49,10 +56,11 @@ pub struct StrainSettings {
     /// Relative residual tolerance of the static Newton iterations. Default 1e-10.
     #[serde(default = "default_tolerance")]
     pub tolerance: f64,
-    /// Newmark γ (½ with β = ¼: average acceleration, no numerical damping). Default 0.5.
+    /// Newmark γ (½ with β = ¼: average acceleration, no numerical damping; ½ + α with
+    /// β = ¼(1 + α)² damps the high frequencies). Default 0.52.
     #[serde(default = "default_gamma")]
     pub newmark_gamma: f64,
-    /// Newmark β. Default 0.25.
+    /// Newmark β. Default 0.2601 (= ¼·1.02²).
     #[serde(default = "default_beta")]
     pub newmark_beta: f64,
     /// Newton iterations allowed per dynamic step. Default 30.

@@ -283,7 +283,11 @@ fn free_vibration_conserves_energy() {
         lm.node = half.members[mi].nodes[kh - 1];
         assert!((half.nodes[lm.node] - full.nodes[k_node(&full, mi, k)]).norm() < 1e-9);
     }
-    let sys = StrainSystem::from_config(&case.config).expect("valid").0;
+    let mut sys = StrainSystem::from_config(&case.config).expect("valid").0;
+    // The average-acceleration rule itself (γ = ½, β = ¼; the default adds numerical
+    // dissipation, which this test is not about).
+    sys.settings.newmark_gamma = 0.5;
+    sys.settings.newmark_beta = 0.25;
     let tips = [
         *half.members[2].nodes.last().expect("right tip"),
         *half.members[5].nodes.last().expect("left tip"),
@@ -525,4 +529,58 @@ fn small_step_load_matches_the_linear_modal_model() {
         100.0 * worst / peak
     );
     assert!(worst < 0.01 * peak, "{worst} vs peak {peak}");
+}
+
+#[test]
+fn xhale_tip_step_load_converges_at_the_case_step() {
+    // Regression (cases/xhale-identify.toml with model = "strain-based"): the clamped X-HALE,
+    // no gravity, undamped, the step loads at the right wing tip (node 32: 5 N·m about y, 1 N
+    // up, 1 N aft, body frame, dead) from rest, 300 steps of dt = 0.01 s with the default
+    // settings. Every step must converge, and the tip's vertical displacement must stay within
+    // the step-response envelope of the static deflection δ_s (ref: undamped step response of a
+    // linear system, peak 2·δ_s; 15 % margin for the nonlinearity at ≈ 0.25 rad of twist), and
+    // must reach at least δ_s within the 3 s (> half a period of the first mode, 0.5943 Hz;
+    // shared/reference/xhale.md §10).
+    let sys = case_system("xhale-identify.toml");
+    let loads = Loads {
+        nodal: vec![NodalLoad {
+            node: 32,
+            force: Vector3::new(1.0, 0.0, 1.0),
+            moment: Vector3::new(0.0, 5.0, 0.0),
+            frame: LoadFrame::Body,
+            kind: LoadKind::Dead,
+        }],
+        ..Default::default()
+    };
+    let z0 = sys.reference.nodes[32].position.z;
+    let eq = sys.solve_static(&loads, None).expect("static").strain;
+    let dz_static = Kinematics::node_poses(&sys.beam, &eq)[32].position.z - z0;
+    let n = sys.dof();
+    let mut state = sys
+        .initial_state(0.0, vec![0.0; n], vec![0.0; n], &loads)
+        .expect("initial");
+    let (mut peak, mut iters, mut worst_iters) = (0.0_f64, 0, 0);
+    for k in 1..=300 {
+        let (s, r) = sys
+            .step(&state, &loads, 0.01)
+            .unwrap_or_else(|e| panic!("step {k}: {e}"));
+        state = s;
+        iters += r.iterations;
+        worst_iters = worst_iters.max(r.iterations);
+        let dz = Kinematics::node_poses(&sys.beam, &state.strain)[32]
+            .position
+            .z
+            - z0;
+        peak = peak.max(dz);
+    }
+    println!(
+        "X-HALE tip step: static δz {dz_static:.4} m, peak {peak:.4} m ({:.2}×), {iters} Newton \
+         iterations (at most {worst_iters} per step)",
+        peak / dz_static
+    );
+    assert!(dz_static > 0.0, "static tip deflection {dz_static}");
+    assert!(
+        peak >= dz_static && peak <= 2.3 * dz_static,
+        "peak {peak} vs static {dz_static}"
+    );
 }
