@@ -5,7 +5,7 @@ use crate::case::{LoadedCase, PerturbationKind, Scheme, ROLES};
 use crate::launch;
 use anyhow::{anyhow, bail, Context, Result};
 use recordings::Recorder;
-use runtime::remote::{status, Liveliness, RemoteNode};
+use runtime::remote::{status, CoordinatorSession, Liveliness, RemoteNode};
 use schemas::component::first_non_finite;
 use schemas::keys::{self, Direction, Verb};
 use schemas::v1;
@@ -268,20 +268,8 @@ fn run_with(
     let connect = listen
         .replace("0.0.0.0", "127.0.0.1")
         .replace("[::]", "[::1]");
-    let session = runtime::session::open(
-        &runtime::session::Endpoints {
-            connect: vec![],
-            listen: vec![listen.clone()],
-        },
-        None,
-    )
-    .with_context(|| format!("listening on {listen}"))?;
-    let _token = session
-        .liveliness()
-        .declare_token(keys::alive(&run_id, "coordinator"))
-        .wait()
-        .map_err(|e| anyhow!("declaring the coordinator token: {e}"))?;
-    let (liveliness, _guard) = Liveliness::watch(&session, &run_id)?;
+    let cs = CoordinatorSession::open(&run_id, &listen)?;
+    let (session, liveliness) = (cs.session.clone(), cs.liveliness.clone());
     let recorder = Recorder::create(&opts.out)?;
     eprintln!(
         "slipstream: run {run_id}, listening on {listen}, recording {}",

@@ -10,8 +10,8 @@ use crate::launch;
 use anyhow::{anyhow, bail, Context, Result};
 use recordings::flatten::{self, Columns};
 use recordings::Recording;
-use runtime::remote::{status, Liveliness, RemoteNode};
-use schemas::keys::{self, Verb};
+use runtime::remote::{status, CoordinatorSession, RemoteNode};
+use schemas::keys::Verb;
 use schemas::v1;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -237,20 +237,8 @@ pub fn node_replay(file: &Path, opts: &NodeReplayOptions) -> Result<NodeReplayRe
         "tcp/127.0.0.1:{}",
         runtime::session::free_port("127.0.0.1")?
     );
-    let session = runtime::session::open(
-        &runtime::session::Endpoints {
-            connect: vec![],
-            listen: vec![listen.clone()],
-        },
-        None,
-    )?;
-    let _token = session
-        .liveliness()
-        .declare_token(keys::alive(&run_id, "coordinator"))
-        .wait()
-        .map_err(|e| anyhow!("declaring the replay token: {e}"))?;
-    let (liveliness, _guard) = Liveliness::watch(&session, &run_id)?;
-    let mut node = RemoteNode::new(session.clone(), liveliness, &run_id, role);
+    let cs = CoordinatorSession::open(&run_id, &listen)?;
+    let mut node = cs.node(&run_id, role);
     let cmd = launch::node_command(role, opts.command.as_deref(), opts.node_program.as_deref())?;
     node.child = Some(launch::spawn(role, &cmd, &run_id, &listen)?);
     let result = drive(
@@ -271,7 +259,7 @@ pub fn node_replay(file: &Path, opts: &NodeReplayOptions) -> Result<NodeReplayRe
         Duration::from_secs(2),
     );
     node.reap(Duration::from_secs(2));
-    let _ = session.close().wait();
+    let _ = cs.session.close().wait();
     let (comparer, replayed_model, wall) = result?;
     let channels: Vec<ChannelDiff> = comparer
         .order

@@ -74,16 +74,23 @@ impl NullComponent {
     fn outputs(&self, step: u64) -> v1::Exchange {
         let n = self.cfg.nodes as usize;
         let mut ex = v1::Exchange::default();
+        // Topology and undeformed geometry go in the initial outputs only, as the real models do.
+        let initial = step == u64::MAX;
         match self.role.as_str() {
             "structure" => {
                 let position: Vec<f64> = (0..n).flat_map(|i| [0.0, i as f64, 0.0]).collect();
                 let orientation: Vec<f64> = (0..n).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
                 let zeros = vec![0.0; 3 * n];
+                let when_initial = |v: &Vec<f64>| if initial { v.clone() } else { Vec::new() };
                 ex.beam_state = Some(v1::BeamState {
                     node_count: n as u32,
-                    parent: (0..n as i32).map(|i| i - 1).collect(),
-                    undeformed_position: position.clone(),
-                    undeformed_orientation: orientation.clone(),
+                    parent: if initial {
+                        (0..n as i32).map(|i| i - 1).collect()
+                    } else {
+                        Vec::new()
+                    },
+                    undeformed_position: when_initial(&position),
+                    undeformed_orientation: when_initial(&orientation),
                     position,
                     orientation,
                     velocity: zeros.clone(),

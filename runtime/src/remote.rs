@@ -180,7 +180,11 @@ impl RemoteNode {
         let key = keys::node_verb(&self.run, &self.role, verb);
         let replies = if verb == Verb::Step {
             // Steps go through a declared querier: its routing is resolved once.
-            if self.step_querier.as_ref().is_none_or(|(t, _)| *t != timeout) {
+            if self
+                .step_querier
+                .as_ref()
+                .is_none_or(|(t, _)| *t != timeout)
+            {
                 let q = self
                     .session
                     .declare_querier(key)
@@ -307,4 +311,43 @@ pub struct Pending {
 /// Reply status as an enum (unknown values read as ERROR).
 pub fn status(code: i32) -> v1::Status {
     v1::Status::try_from(code).unwrap_or(v1::Status::Error)
+}
+
+/// The coordinator's end of a run (also a node replay's): a session listening on
+/// `listen`, the coordinator's liveliness token, and the watch over the nodes'.
+pub struct CoordinatorSession {
+    pub session: Session,
+    pub liveliness: Liveliness,
+    _token: zenoh::liveliness::LivelinessToken,
+    _guard: LivelinessGuard,
+}
+
+impl CoordinatorSession {
+    pub fn open(run: &str, listen: &str) -> Result<Self, NodeError> {
+        let session = crate::session::open(
+            &crate::session::Endpoints {
+                connect: vec![],
+                listen: vec![listen.to_string()],
+            },
+            None,
+        )
+        .map_err(|e| NodeError::Zenoh(format!("listening on {listen}: {e:#}")))?;
+        let token = session
+            .liveliness()
+            .declare_token(keys::alive(run, "coordinator"))
+            .wait()
+            .map_err(|e| NodeError::Zenoh(format!("declaring the coordinator token: {e}")))?;
+        let (liveliness, guard) = Liveliness::watch(&session, run)?;
+        Ok(CoordinatorSession {
+            session,
+            liveliness,
+            _token: token,
+            _guard: guard,
+        })
+    }
+
+    /// A handle on the node playing `role`.
+    pub fn node(&self, run: &str, role: &str) -> RemoteNode {
+        RemoteNode::new(self.session.clone(), self.liveliness.clone(), run, role)
+    }
 }

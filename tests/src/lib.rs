@@ -76,6 +76,23 @@ pub fn slipstream(args: &[&str]) -> Output {
         .expect("starting slipstream")
 }
 
+/// `slipstream run CASE --out OUT`, which must succeed; returns the recording.
+pub fn run_case(case: &Path, out: &Path) -> Recording {
+    let o = slipstream(&[
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        o.status.success(),
+        "slipstream run {} failed: {}",
+        case.display(),
+        stderr(&o)
+    );
+    Recording::open(out).expect("recording reads back")
+}
+
 /// stderr as text.
 pub fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()

@@ -224,8 +224,14 @@ fn a_node_of_another_protocol_version_is_refused_naming_both() {
     use zenoh::Wait;
     let s = Scratch::new("protocol-version");
     let case = case_with(&s, "c.toml", |c| {
-        c.replace("[nodes.aero]\nmodel = \"null\"", "[nodes.aero]\nmodel = \"null\"\nremote = true")
-            .replace("step_timeout_s = 5.0", "step_timeout_s = 5.0\njoin_timeout_s = 10.0")
+        c.replace(
+            "[nodes.aero]\nmodel = \"null\"",
+            "[nodes.aero]\nmodel = \"null\"\nremote = true",
+        )
+        .replace(
+            "step_timeout_s = 5.0",
+            "step_timeout_s = 5.0\njoin_timeout_s = 10.0",
+        )
     });
     let port = runtime::session::free_port("127.0.0.1").unwrap();
     let ep = format!("tcp/127.0.0.1:{port}");
@@ -238,7 +244,10 @@ fn a_node_of_another_protocol_version_is_refused_naming_both() {
         .unwrap();
     // The stand-in aero node: answers `describe` claiming protocol version 99.
     let session = runtime::session::open(
-        &runtime::session::Endpoints { connect: vec![ep], listen: vec![] },
+        &runtime::session::Endpoints {
+            connect: vec![ep],
+            listen: vec![],
+        },
         None,
     )
     .unwrap();

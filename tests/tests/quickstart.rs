@@ -1,20 +1,8 @@
 //! The main job, `cases/quickstart.toml`, end to end: three real models in three
 //! processes over Zenoh.
 
-use recordings::Recording;
 use schemas::v1;
-use slipstream_tests::{comparable_payloads, slipstream, stderr, step_replies, workspace, Scratch};
-
-fn run_case(case: &std::path::Path, out: &std::path::Path) -> Recording {
-    let o = slipstream(&[
-        "run",
-        case.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    Recording::open(out).expect("recording reads back")
-}
+use slipstream_tests::{comparable_payloads, run_case, step_replies, workspace, Scratch};
 
 fn quickstart() -> std::path::PathBuf {
     workspace().join("cases/quickstart.toml")

@@ -3,23 +3,12 @@
 
 use recordings::{Recorder, Recording};
 use slipstream_tests::{
-    bin, comparable_payloads, slipstream, stderr, step_replies, workspace, Scratch,
+    bin, comparable_payloads, run_case as run, slipstream, stderr, step_replies, workspace, Scratch,
 };
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const NULL_CASE: &str = include_str!("../cases/null.toml");
-
-fn run(case: &std::path::Path, out: &std::path::Path) -> Recording {
-    let o = slipstream(&[
-        "run",
-        case.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    Recording::open(out).unwrap()
-}
 
 fn node_replay_json(file: &std::path::Path, extra: &[&str]) -> (bool, serde_json::Value, String) {
     let mut args = vec!["replay", file.to_str().unwrap(), "--json"];

@@ -6,7 +6,7 @@
 //!
 //! Tangent used by Newton: M_FF(ε)/(β_N·h²) + γ_N/(β_N·h)·β·K_FF + K_FF, factored at the
 //! predictor and rebuilt at the current iterate whenever the relative increment shrinks by less
-//! than [`REFACTOR_RATIO`] per iteration (M_FF changes over a step of a moving flexible wing).
+//! than [`REFACTOR_RATIO`] per iteration with more than two iterations still to go (M_FF changes over a step of a moving flexible wing).
 //! The load stiffness and the derivatives of the velocity terms are left out of the tangent (not
 //! of the residual), so the iterations converge to the exact discrete equations, linearly at a
 //! small rate. Undamped stiff local modes ringing at the Nyquist frequency make those missing
@@ -196,8 +196,10 @@ impl StrainSystem {
                 });
             }
             // Refactor at the current iterate while the contraction is slow (the tangent of
-            // the predictor misses how M_FF(ε) changes over the step).
-            let slow = last > REFACTOR_RATIO * prev;
+            // the predictor misses how M_FF(ε) changes over the step) and more than two further
+            // iterations would be needed at that rate.
+            let rate = last / prev;
+            let slow = rate > REFACTOR_RATIO && last * rate * rate > s.dynamic_tolerance;
             if given.is_none() && (own.is_none() || slow) {
                 let m = masses.generalised_mass(&self.beam, &kin);
                 let tangent = m / (b * dt * dt) + &self.stiffness * scale_k;
