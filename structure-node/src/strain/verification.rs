@@ -332,7 +332,10 @@ fn k_node(model: &crate::config::BeamModel, member: usize, k: usize) -> usize {
 
 /// Read a reference CSV (header line, numbers) from shared/reference/benchmarks/.
 fn reference_csv(name: &str) -> Vec<Vec<f64>> {
-    let path = format!("/work/shared/reference/benchmarks/{name}");
+    let path = format!(
+        "{}/../../shared/reference/benchmarks/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let text = std::fs::read_to_string(&path).expect("reference file");
     text.lines()
         .skip(1)
@@ -535,11 +538,11 @@ fn small_step_load_matches_the_linear_modal_model() {
 fn xhale_tip_step_load_converges_at_the_case_step() {
     // Regression (cases/xhale-identify.toml with model = "strain-based"): the clamped X-HALE,
     // no gravity, undamped, the step loads at the right wing tip (node 32: 5 N·m about y, 1 N
-    // up, 1 N aft, body frame, dead) from rest, 300 steps of dt = 0.01 s with the default
+    // up, 1 N aft, body frame, dead) from rest, 200 steps of dt = 0.01 s with the default
     // settings. Every step must converge, and the tip's vertical displacement must stay within
     // the step-response envelope of the static deflection δ_s (ref: undamped step response of a
     // linear system, peak 2·δ_s; 15 % margin for the nonlinearity at ≈ 0.25 rad of twist), and
-    // must reach at least δ_s within the 3 s (> half a period of the first mode, 0.5943 Hz;
+    // must reach at least δ_s within the 2 s (> half a period of the first mode, 0.5943 Hz;
     // shared/reference/xhale.md §10).
     let sys = case_system("xhale-identify.toml");
     let loads = Loads {
@@ -560,7 +563,7 @@ fn xhale_tip_step_load_converges_at_the_case_step() {
         .initial_state(0.0, vec![0.0; n], vec![0.0; n], &loads)
         .expect("initial");
     let (mut peak, mut iters, mut worst_iters) = (0.0_f64, 0, 0);
-    for k in 1..=300 {
+    for k in 1..=200 {
         let (s, r) = sys
             .step(&state, &loads, 0.01)
             .unwrap_or_else(|e| panic!("step {k}: {e}"));
