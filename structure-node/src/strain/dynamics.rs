@@ -198,8 +198,9 @@ impl StrainSystem {
             // Refactor at the current iterate while the contraction is slow (the tangent of
             // the predictor misses how M_FF(ε) changes over the step) and more than two further
             // iterations would be needed at that rate.
-            let rate = last / prev;
-            let slow = rate > REFACTOR_RATIO && last * rate * rate > s.dynamic_tolerance;
+            let contraction = last / prev;
+            let slow = contraction > REFACTOR_RATIO
+                && last * contraction * contraction > s.dynamic_tolerance;
             if given.is_none() && (own.is_none() || slow) {
                 let m = masses.generalised_mass(&self.beam, &kin);
                 let tangent = m / (b * dt * dt) + &self.stiffness * scale_k;

@@ -556,7 +556,10 @@ fn xhale_tip_step_load_converges_at_the_case_step() {
         ..Default::default()
     };
     let z0 = sys.reference.nodes[32].position.z;
-    let eq = sys.solve_static(&loads, None).expect("static").strain;
+    // One load step (halved by the solver if needed) keeps the static reference cheap.
+    let mut one_step = sys.clone();
+    one_step.settings.load_steps = 1;
+    let eq = one_step.solve_static(&loads, None).expect("static").strain;
     let dz_static = Kinematics::node_poses(&sys.beam, &eq)[32].position.z - z0;
     let n = sys.dof();
     let mut state = sys
