@@ -107,6 +107,11 @@ pub struct RemoteNode {
 /// How often a pending query checks the node's liveliness and process.
 const POLL: Duration = Duration::from_millis(20);
 
+/// How long a pending query polls without blocking before it sleeps. Measured with
+/// `cargo bench -p coordinator --bench coupling` on an idle 2-vCPU VM: blocking at once
+/// costs a vCPU wake-up per reply, several times the round trip itself.
+const SPIN: Duration = Duration::from_micros(1500);
+
 impl RemoteNode {
     pub fn new(session: Session, liveliness: Liveliness, run: &str, role: &str) -> Self {
         RemoteNode {
@@ -221,8 +226,29 @@ impl RemoteNode {
     /// Wait for a started query's reply.
     pub fn wait<Rep: Message + Default>(&mut self, pending: Pending) -> Result<Rep, NodeError> {
         let verb_name = pending.verb.as_str();
+        // Spin briefly before blocking: on virtual machines an idle vCPU halts, and waking it
+        // for the reply costs more than a quick node takes to answer (see `SPIN`).
+        let spin_until = Instant::now() + SPIN;
+        let mut first = None;
+        while Instant::now() < spin_until {
+            match pending.replies.try_recv() {
+                Ok(Some(r)) => {
+                    first = Some(Ok(Some(r)));
+                    break;
+                }
+                Ok(None) => std::hint::spin_loop(),
+                Err(e) => {
+                    first = Some(Err(e));
+                    break;
+                }
+            }
+        }
         loop {
-            match pending.replies.recv_timeout(POLL) {
+            let next = match first.take() {
+                Some(r) => r,
+                None => pending.replies.recv_timeout(POLL),
+            };
+            match next {
                 Ok(Some(reply)) => {
                     return match reply.into_result() {
                         Ok(sample) => {
