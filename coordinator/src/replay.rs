@@ -342,13 +342,16 @@ fn drive(
         &exchange_columns(reply.outputs.as_ref()),
     )?;
     let started = Instant::now();
-    for (req, recorded) in requests.iter().zip(replies) {
-        let mut req = req.clone();
-        req.run_id = run_id.into();
-        let k = req.step;
+    // The recorded inputs do not depend on the replayed outputs, so several steps can be
+    // in flight at once: the node answers its queries in order.
+    const IN_FLIGHT: usize = 8;
+    let mut in_flight = std::collections::VecDeque::new();
+    let mut finish = |node: &mut RemoteNode,
+                      (k, t, recorded, p): (u64, f64, &v1::StepReply, runtime::remote::Pending)|
+     -> Result<()> {
         let got: v1::StepReply = node
-            .call(Verb::Step, &req, timeout)
-            .with_context(|| format!("replaying step {k} (t = {} s)", req.t))?;
+            .wait(p)
+            .with_context(|| format!("replaying step {k} (t = {t} s)"))?;
         if status(got.status) != v1::Status::Ok {
             bail!(
                 "the replayed {role} node failed at step {k}: {}",
@@ -359,7 +362,22 @@ fn drive(
             k as i64,
             &exchange_columns(recorded.outputs.as_ref()),
             &exchange_columns(got.outputs.as_ref()),
-        )?;
+        )
+    };
+    for (req, recorded) in requests.iter().zip(replies) {
+        let mut req = req.clone();
+        req.run_id = run_id.into();
+        let p = node
+            .send(Verb::Step, &req, timeout)
+            .with_context(|| format!("replaying step {} (t = {} s)", req.step, req.t))?;
+        in_flight.push_back((req.step, req.t, recorded, p));
+        if in_flight.len() >= IN_FLIGHT {
+            let next = in_flight.pop_front().expect("non-empty");
+            finish(node, next)?;
+        }
+    }
+    while let Some(next) = in_flight.pop_front() {
+        finish(node, next)?;
     }
     let model = reply
         .description
