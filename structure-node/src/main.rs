@@ -50,7 +50,7 @@ enum Command {
     Dynamic {
         /// Case file (reads `[nodes.structure]`, `[environment].gravity` and `[run]`).
         case: PathBuf,
-        /// Output file (JSON lines).
+        /// Output file: a Slipstream MCAP recording if it ends in `.mcap`, else JSON lines.
         #[arg(long)]
         out: PathBuf,
         /// End time, s (default `[run].t_end`).

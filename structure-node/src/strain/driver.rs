@@ -282,6 +282,9 @@ pub fn run_dynamic(
         .filter(|&i| !model.parent.contains(&Some(i)))
         .collect();
     let o = out.display().to_string();
+    if out.extension().is_some_and(|e| e == "mcap") {
+        return dynamic_to_mcap(path, out, &sys, &model, &loads, state, steps, dt);
+    }
     let file = std::fs::File::create(out).map_err(|e| err(&o, format!("cannot create: {e}")))?;
     let mut w = std::io::BufWriter::new(file);
     let started = std::time::Instant::now();
@@ -312,6 +315,117 @@ pub fn run_dynamic(
     w.flush().map_err(|e| err(&o, e))?;
     println!(
         "{p}: {steps} steps of {dt} s (strain-based, Newmark) in {:.2} s wall, {total_iter} Newton iterations; history in {o} (JSON lines)",
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Beam state of the strain model's current configuration (positions and orientations; the
+/// driver does not recover velocities).
+fn beam_state(sys: &StrainSystem, model: &BeamModel, strain: &[f64]) -> schemas::v1::BeamState {
+    let poses = Kinematics::node_poses(&sys.beam, strain);
+    schemas::v1::BeamState {
+        node_count: model.node_count() as u32,
+        position: poses
+            .iter()
+            .flat_map(|p| [p.position.x, p.position.y, p.position.z])
+            .collect(),
+        orientation: poses
+            .iter()
+            .flat_map(|p| wire::quaternion_of(&p.frame))
+            .collect(),
+        frame: schemas::v1::Frame::Body as i32,
+        ..Default::default()
+    }
+}
+
+/// `structure-node dynamic CASE --out FILE.mcap`: the history as a Slipstream recording, read by
+/// `slipstream info` and `slipstream export`: the configure reply (initial state, topology,
+/// undeformed geometry) and one `structure/step/reply` per step (state at t_{k+1}, logged at t_k, as
+/// in a coupled run), with the Newton iterations and energies as diagnostics.
+#[allow(clippy::too_many_arguments)]
+fn dynamic_to_mcap(
+    path: &Path,
+    out: &Path,
+    sys: &StrainSystem,
+    model: &BeamModel,
+    loads: &Loads,
+    mut state: super::dynamics::DynamicState,
+    steps: u64,
+    dt: f64,
+) -> Result<(), DriverError> {
+    use schemas::v1;
+    let p = path.display().to_string();
+    let o = out.display().to_string();
+    let case_text = std::fs::read_to_string(path).map_err(|e| err(&p, e))?;
+    let mut rec = recordings::Recorder::create(out).map_err(|e| err(&o, e))?;
+    let mut meta = std::collections::BTreeMap::new();
+    meta.insert("run_id".to_string(), "structure-node-dynamic".to_string());
+    meta.insert("case".to_string(), case_text);
+    meta.insert("case_path".to_string(), p.clone());
+    meta.insert(
+        "protocol_version".to_string(),
+        schemas::PROTOCOL_VERSION.to_string(),
+    );
+    meta.insert(
+        "node.structure.model".to_string(),
+        "strain-based".to_string(),
+    );
+    meta.insert(
+        "node.structure.version".to_string(),
+        env!("CARGO_PKG_VERSION").to_string(),
+    );
+    meta.insert("dt".to_string(), format!("{dt:e}"));
+    meta.insert("steps".to_string(), steps.to_string());
+    rec.metadata(recordings::RUN_METADATA, meta)
+        .map_err(|e| err(&o, e))?;
+    let mut initial = beam_state(sys, model, &state.strain);
+    wire::fill_reference(model, &mut initial);
+    let configure = v1::ConfigureReply {
+        status: v1::Status::Ok as i32,
+        outputs: Some(v1::Exchange {
+            beam_state: Some(initial),
+            ..Default::default()
+        }),
+        ..Default::default()
+    };
+    rec.write("structure/configure/reply", 0.0, &configure)
+        .map_err(|e| err(&o, e))?;
+    let started = std::time::Instant::now();
+    for k in 1..=steps {
+        let (next, report) = sys
+            .step(&state, loads, dt)
+            .map_err(|e| err(&p, format!("step {k}: {e}")))?;
+        state = next;
+        state.time = k as f64 * dt;
+        let (kinetic, strain_energy) = sys.energy(&state.strain, &state.rate);
+        let reply = v1::StepReply {
+            status: v1::Status::Ok as i32,
+            run_id: "structure-node-dynamic".into(),
+            step: k - 1,
+            outputs: Some(v1::Exchange {
+                beam_state: Some(beam_state(sys, model, &state.strain)),
+                ..Default::default()
+            }),
+            diagnostics: Some(v1::Diagnostics {
+                wall_time_s: 0.0,
+                metrics: [
+                    ("newton_iterations".to_string(), report.iterations as f64),
+                    ("kinetic_energy_j".to_string(), kinetic),
+                    ("strain_energy_j".to_string(), strain_energy),
+                ]
+                .into_iter()
+                .collect(),
+                warnings: Vec::new(),
+            }),
+            ..Default::default()
+        };
+        rec.write("structure/step/reply", (k - 1) as f64 * dt, &reply)
+            .map_err(|e| err(&o, e))?;
+    }
+    rec.finish().map_err(|e| err(&o, e))?;
+    println!(
+        "{p}: {steps} steps of {dt} s (strain-based, Newmark) in {:.2} s wall; recording {o}",
         started.elapsed().as_secs_f64()
     );
     Ok(())
