@@ -46,21 +46,30 @@ pub fn ring_velocity(p: &Vector3<f64>, c: &[Vector3<f64>; 4], core: f64) -> Vect
         + segment_velocity(p, &c[3], &c[0], core)
 }
 
+/// Coefficients of the exponent's polynomial in t, highest power first (Numerical Recipes §6.2).
+const ERFC_POLY: [f64; 9] = [
+    0.170_872_77,
+    -0.822_152_23,
+    1.488_515_87,
+    -1.135_203_98,
+    0.278_868_07,
+    -0.186_288_06,
+    0.096_784_18,
+    0.374_091_96,
+    1.000_023_68,
+];
+
 /// Complementary error function, rational Chebyshev approximation with fractional error
 /// below 1.2e-7 everywhere (Press et al., *Numerical Recipes*, §6.2 `erfcc`).
 pub fn erfc(x: f64) -> f64 {
     let z = x.abs();
     let t = 1.0 / (1.0 + 0.5 * z);
-    let ans = t
-        * (-z * z - 1.26551223
-            + t * (1.00002368
-                + t * (0.37409196
-                    + t * (0.09678418
-                        + t * (-0.18628806
-                            + t * (0.27886807
-                                + t * (-1.13520398
-                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
-            .exp();
+    // Horner's rule, innermost term first: the same operations in the same order as the
+    // nested form c₀ + t·(c₁ + t·(…)).
+    let p = ERFC_POLY[1..]
+        .iter()
+        .fold(ERFC_POLY[0], |acc, c| c + t * acc);
+    let ans = t * (-z * z - 1.26551223 + t * p).exp();
     if x >= 0.0 {
         ans
     } else {

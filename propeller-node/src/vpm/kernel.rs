@@ -13,19 +13,29 @@ use std::f64::consts::PI;
 
 const FRAC_SQRT_2_PI: f64 = 0.797_884_560_802_865_4; // √(2/π)
 
+/// Coefficients of the exponent's polynomial in t, highest power first (Numerical Recipes §6.2).
+const ERFC_POLY: [f64; 9] = [
+    0.170_872_77,
+    -0.822_152_23,
+    1.488_515_87,
+    -1.135_203_98,
+    0.278_868_07,
+    -0.186_288_06,
+    0.096_784_18,
+    0.374_091_96,
+    1.000_023_68,
+];
+
 /// erfc(x) for x ≥ 0 by the Chebyshev fit of Numerical Recipes (fractional error < 1.2e-7).
 #[inline]
 fn erfc_pos(x: f64) -> f64 {
     let t = 1.0 / (1.0 + 0.5 * x);
-    t * (-x * x - 1.265_512_23
-        + t * (1.000_023_68
-            + t * (0.374_091_96
-                + t * (0.096_784_18
-                    + t * (-0.186_288_06
-                        + t * (0.278_868_07
-                            + t * (-1.135_203_98
-                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
-        .exp()
+    // Horner's rule, innermost term first: the same operations in the same order as the
+    // nested form c₀ + t·(c₁ + t·(…)).
+    let p = ERFC_POLY[1..]
+        .iter()
+        .fold(ERFC_POLY[0], |acc, c| c + t * acc);
+    t * (-x * x - 1.265_512_23 + t * p).exp()
 }
 
 /// The Gaussian's q(ρ) = erf(ρ/√2) − √(2/π)·ρ·e^(−ρ²/2) and q′(ρ) = √(2/π)·ρ²·e^(−ρ²/2).
