@@ -53,7 +53,8 @@ pub struct LlVvpConfig {
     /// Particle core σ (standard deviation of the Gaussian), m.
     #[serde(default = "defaults::core_radius")]
     pub core_radius: f64,
-    /// Target σ/h of newly shed particles (≥ 1, eq. 9).
+    /// Target σ/h of newly shed particles along the lines: ≥ 1 satisfies eq. 9; a coarse
+    /// setting may go down to [`MIN_OVERLAP`] (the run warns that σ/h < 1).
     #[serde(default = "overlap")]
     pub overlap: f64,
     /// Kinematic viscosity, m²/s.
@@ -89,6 +90,10 @@ pub struct LlVvpConfig {
     /// The propellers.
     pub propellers: Vec<LlVvpPropeller>,
 }
+
+/// Least `overlap` accepted (particles of a line 2σ apart): sparser, a line is a row of
+/// separate blobs rather than a filament.
+pub const MIN_OVERLAP: f64 = 0.5;
 
 fn overlap() -> f64 {
     1.3
@@ -220,9 +225,9 @@ impl LlVvp {
         if cfg.substeps == 0 {
             return Err(config_err("substeps must be at least 1"));
         }
-        if !(cfg.overlap.is_finite() && cfg.overlap >= 1.0) {
+        if !(cfg.overlap.is_finite() && cfg.overlap >= MIN_OVERLAP) {
             return Err(config_err(format!(
-                "overlap = {} must be ≥ 1 (σ/h > 1, paper eq. 9)",
+                "overlap = {} must be ≥ {MIN_OVERLAP} (σ/h > 1 is paper eq. 9; below 1 only as a coarse setting, warned)",
                 cfg.overlap
             )));
         }

@@ -134,6 +134,9 @@ pub struct Preset {
     /// `[preset.NAME.modelling.MODELLING] set = { ... }`.
     #[serde(default)]
     pub modelling: BTreeMap<String, PresetPart>,
+    /// Replaces `[study] identify` (a preset that moves the perturbation moves the window).
+    #[serde(default)]
+    pub identify: Option<IdentifySettings>,
 }
 
 /// The part of a preset that applies to one modelling.
@@ -423,6 +426,9 @@ pub struct StudyOptions {
     /// Only this modelling (repeatable; default: all).
     #[arg(long = "modelling")]
     pub modellings: Vec<String>,
+    /// Only this run, `CONDITION.MODELLING` (repeatable; default: every run the other filters keep).
+    #[arg(long = "run")]
+    pub runs: Vec<String>,
 }
 
 /// What one run produced.
@@ -466,7 +472,16 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
         "modelling",
         study_path,
     )?;
-    let runs = study.plan(study_path, opts.preset.as_deref())?;
+    let mut runs = study.plan(study_path, opts.preset.as_deref())?;
+    keep_named(&mut runs, |r| &r.name, &opts.runs, "run", study_path)?;
+    if let Some(id) = opts
+        .preset
+        .as_ref()
+        .and_then(|p| study.preset.get(p))
+        .and_then(|p| p.identify.clone())
+    {
+        study.study.identify = id;
+    }
     std::fs::create_dir_all(opts.out.join("runs"))
         .with_context(|| format!("cannot create {}", opts.out.display()))?;
     let exe = std::env::current_exe().context("locating the slipstream executable")?;
