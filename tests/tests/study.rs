@@ -121,6 +121,12 @@ fn a_bad_study_file_names_file_line_and_column() {
         "--dry-run",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // The preset's identification window replaces the study's.
+    assert!(
+        stderr(&o).contains("identification from 1.45 s, 2 POD modes, order 6"),
+        "{}",
+        stderr(&o)
+    );
     let case = |r: &str| {
         std::fs::read_to_string(s.path("o4").join("runs").join(r).join("case.toml")).unwrap()
     };
@@ -154,6 +160,33 @@ fn a_bad_study_file_names_file_line_and_column() {
         "{}",
         stderr(&o)
     );
+    // One run by name; a run that does not exist, named with those that do.
+    let o = slipstream(&[
+        "study",
+        workspace().join("tests/cases/study.toml").to_str().unwrap(),
+        "--out",
+        s.path("o6").to_str().unwrap(),
+        "--run",
+        "u18.thrust",
+        "--dry-run",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let written: Vec<_> = std::fs::read_dir(s.path("o6").join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert_eq!(written, ["u18.thrust"]);
+    let o = slipstream(&[
+        "study",
+        workspace().join("tests/cases/study.toml").to_str().unwrap(),
+        "--out",
+        s.path("o7").to_str().unwrap(),
+        "--run",
+        "u18.nope",
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("no run `u18.nope`") && e.contains("u18.thrust-torque"), "{e}");
     // A modelling that does not exist, named with those that do.
     let o = slipstream(&[
         "study",

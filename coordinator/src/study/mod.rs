@@ -507,10 +507,14 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
     }
     let parallel = opts.parallel.unwrap_or(study.study.parallel).max(1);
     if opts.dry_run {
+        let id = &study.study.identify;
         eprintln!(
-            "slipstream study: dry run: {} cases written under {}",
+            "slipstream study: dry run: {} cases written under {} (identification from {} s, {} POD modes, order {})",
             outcomes.len(),
-            opts.out.join("runs").display()
+            opts.out.join("runs").display(),
+            id.start,
+            id.pod,
+            id.order
         );
         return Ok(opts.out.clone());
     }
