@@ -91,7 +91,7 @@ const fn series_b() -> [f64; N_SERIES] {
 
 /// a·b + c, fused when `F` (the caller runs with FMA enabled), else two roundings.
 #[inline(always)]
-fn fma<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
+pub(crate) fn fma<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
     if F {
         a.mul_add(b, c)
     } else {

@@ -16,7 +16,7 @@
 //! otherwise it is opened, and leaves (and accepted cells of fewer sources) are summed
 //! directly. Each target's sum runs in a fixed order: results are bit-identical run to run.
 
-use super::kernel::{p2p_induced, SoaSources};
+use super::kernel::{fma, p2p_induced, SoaSources};
 use super::{Induced, Sources};
 use rayon::prelude::*;
 use std::sync::OnceLock;
@@ -46,6 +46,10 @@ struct MultiIndex {
     /// (2|k| − 1)/|k| and (|k| − 1)/|k|.
     c1: Vec<f64>,
     c2: Vec<f64>,
+    /// The linear map from a cell's moments to its U and W coefficients, as terms
+    /// `out[o] += c·m[s]` in the order they are summed (`m` flattened as 3·index + n, with a
+    /// zero slot at 3·n_m for moments that do not exist).
+    coef_terms: Vec<(u32, u32, f64)>,
 }
 
 impl MultiIndex {
@@ -91,7 +95,7 @@ impl MultiIndex {
             c1.push(if n > 0.0 { (2.0 * n - 1.0) / n } else { 0.0 });
             c2.push(if n > 0.0 { (n - 1.0) / n } else { 0.0 });
         }
-        MultiIndex {
+        let mut mi = MultiIndex {
             n_m: counts[p],
             n_u: counts[p + 1],
             n_a,
@@ -100,7 +104,67 @@ impl MultiIndex {
             prev2,
             c1,
             c2,
+            coef_terms: Vec::new(),
+        };
+        mi.coef_terms = mi.coef_map();
+        mi
+    }
+
+    /// The terms of U_{j,i} = −(1/4π)·Σ ε_imn·j_m·M_{j−e_m,n} and
+    /// W_{j,il} = (1/4π)·Σ ε_imn·j_m·(j_l − δ_ml)·M_{j−e_m−e_l,n}, in the summation order of
+    /// the loops below (so that every coefficient is summed in a fixed order).
+    fn coef_map(&self) -> Vec<(u32, u32, f64)> {
+        let inv4pi = 1.0 / (4.0 * std::f64::consts::PI);
+        let eps = |i: usize, m: usize, n: usize| -> f64 {
+            match (i, m, n) {
+                (0, 1, 2) | (1, 2, 0) | (2, 0, 1) => 1.0,
+                (0, 2, 1) | (1, 0, 2) | (2, 1, 0) => -1.0,
+                _ => 0.0,
+            }
+        };
+        let zero = 3 * self.n_m;
+        let slot = |q: [isize; 3], n: usize| -> usize {
+            if q.iter().any(|&v| v < 0) {
+                return zero;
+            }
+            match self.index([q[0] as usize, q[1] as usize, q[2] as usize]) {
+                Some(i) if i < self.n_m => 3 * i + n,
+                _ => zero,
+            }
+        };
+        let mut terms = Vec::new();
+        for j in 0..self.n_a {
+            let k = self.k[j];
+            let ki = [k[0] as isize, k[1] as isize, k[2] as isize];
+            for i in 0..3 {
+                for mm in 0..3 {
+                    for n in 0..3 {
+                        let e = eps(i, mm, n);
+                        if e == 0.0 || k[mm] == 0 {
+                            continue;
+                        }
+                        let mut q = ki;
+                        q[mm] -= 1;
+                        let c = inv4pi * e * k[mm] as f64;
+                        if j < self.n_u {
+                            // out −= c·M: the same value as out += (−c)·M.
+                            terms.push(((3 * j + i) as u32, slot(q, n) as u32, -c));
+                        }
+                        for l in 0..3 {
+                            let jl = k[l] as f64 - if l == mm { 1.0 } else { 0.0 };
+                            if jl <= 0.0 {
+                                continue;
+                            }
+                            let mut q2 = q;
+                            q2[l] -= 1;
+                            let o = 3 * self.n_u + 9 * j + 3 * i + l;
+                            terms.push((o as u32, slot(q2, n) as u32, c * jl));
+                        }
+                    }
+                }
+            }
         }
+        terms
     }
     fn index(&self, q: [usize; 3]) -> Option<usize> {
         self.k.iter().position(|v| *v == q)
@@ -356,64 +420,26 @@ fn cell_coef(c: &Cell, s: &SoaSources) -> Vec<f64> {
             }
         }
     }
-    let inv4pi = 1.0 / (4.0 * std::f64::consts::PI);
-    let eps = |i: usize, m: usize, n: usize| -> f64 {
-        match (i, m, n) {
-            (0, 1, 2) | (1, 2, 0) | (2, 0, 1) => 1.0,
-            (0, 2, 1) | (1, 0, 2) | (2, 1, 0) => -1.0,
-            _ => 0.0,
-        }
-    };
-    let mom = |q: [isize; 3], n: usize| -> f64 {
-        if q.iter().any(|&v| v < 0) {
-            return 0.0;
-        }
-        let q = [q[0] as usize, q[1] as usize, q[2] as usize];
-        match mi.index(q) {
-            Some(i) if i < mi.n_m => m[i][n],
-            _ => 0.0,
-        }
-    };
+    let mut flat = vec![0.0; 3 * mi.n_m + 1];
+    for (j, mj) in m.iter().enumerate() {
+        flat[3 * j..3 * j + 3].copy_from_slice(mj);
+    }
     let mut out = vec![0.0; mi.n_u * 3 + mi.n_a * 9];
-    for j in 0..mi.n_a {
-        let k = mi.k[j];
-        let ki = [k[0] as isize, k[1] as isize, k[2] as isize];
-        for i in 0..3 {
-            for mm in 0..3 {
-                for n in 0..3 {
-                    let e = eps(i, mm, n);
-                    if e == 0.0 || k[mm] == 0 {
-                        continue;
-                    }
-                    let mut q = ki;
-                    q[mm] -= 1;
-                    if j < mi.n_u {
-                        out[3 * j + i] -= inv4pi * e * k[mm] as f64 * mom(q, n);
-                    }
-                    for l in 0..3 {
-                        let jl = k[l] as f64 - if l == mm { 1.0 } else { 0.0 };
-                        if jl <= 0.0 {
-                            continue;
-                        }
-                        let mut q2 = q;
-                        q2[l] -= 1;
-                        out[3 * mi.n_u + 9 * j + 3 * i + l] +=
-                            inv4pi * e * k[mm] as f64 * jl * mom(q2, n);
-                    }
-                }
-            }
-        }
+    for &(o, s, c) in &mi.coef_terms {
+        out[o as usize] += c * flat[s as usize];
     }
     out
 }
 
-/// Far-field expansions of the cells `far` at the targets, eight targets at a time.
+/// Far-field expansions of the cells `far` at the targets, eight targets at a time. The lane
+/// loops work on whole `[f64; TL]` rows (copied in and out) so that they compile to vector
+/// instructions.
 #[inline(always)]
 fn m2p_gen<const F: bool>(tree: &Tree, far: &[usize], pts: &[[f64; 3]], out: &mut [Induced]) {
     let mi = MultiIndex::get();
-    let na = mi.n_a;
+    let (na, nu) = (mi.n_a, mi.n_u);
+    // a[na] stays zero: the recurrence's absent terms point there.
     let mut a = vec![[0.0f64; TL]; na + 1];
-    let fma = |x: f64, y: f64, z: f64| if F { x.mul_add(y, z) } else { x * y + z };
     for (tc, oc) in pts.chunks(TL).zip(out.chunks_mut(TL)) {
         let mut t = [[0.0; TL]; 3];
         for l in 0..TL {
@@ -425,44 +451,46 @@ fn m2p_gen<const F: bool>(tree: &Tree, far: &[usize], pts: &[[f64; 3]], out: &mu
         let mut acc = [[0.0f64; TL]; 12];
         for &c in far {
             let cell = &tree.cells[c];
-            let co = &tree.coef[c];
+            let (cu, cw) = tree.coef[c].split_at(3 * nu);
             let mut r = [[0.0; TL]; 3];
-            let mut ir2 = [0.0; TL];
-            for l in 0..TL {
-                for i in 0..3 {
+            for i in 0..3 {
+                for l in 0..TL {
                     r[i][l] = t[i][l] - cell.center[i];
                 }
+            }
+            let mut ir2 = [0.0; TL];
+            let mut a0 = [0.0; TL];
+            for l in 0..TL {
                 let r2 = r[0][l] * r[0][l] + r[1][l] * r[1][l] + r[2][l] * r[2][l];
                 ir2[l] = 1.0 / r2;
-                a[0][l] = ir2[l].sqrt();
-                a[na][l] = 0.0;
+                a0[l] = ir2[l].sqrt();
             }
+            a[0] = a0;
             for j in 1..na {
                 let (p1, p2, c1, c2) = (mi.prev1[j], mi.prev2[j], mi.c1[j], mi.c2[j]);
+                let (x0, x1, x2) = (a[p1[0]], a[p1[1]], a[p1[2]]);
+                let (y0, y1, y2) = (a[p2[0]], a[p2[1]], a[p2[2]]);
+                let mut aj = [0.0; TL];
                 for l in 0..TL {
-                    let s1 = fma(
-                        r[0][l],
-                        a[p1[0]][l],
-                        fma(r[1][l], a[p1[1]][l], r[2][l] * a[p1[2]][l]),
-                    );
-                    let s2 = a[p2[0]][l] + a[p2[1]][l] + a[p2[2]][l];
-                    a[j][l] = fma(c1, s1, -c2 * s2) * ir2[l];
+                    let s1 = fma::<F>(r[0][l], x0[l], fma::<F>(r[1][l], x1[l], r[2][l] * x2[l]));
+                    let s2 = y0[l] + y1[l] + y2[l];
+                    aj[l] = fma::<F>(c1, s1, -c2 * s2) * ir2[l];
                 }
+                a[j] = aj;
             }
-            let (cu, cw) = co.split_at(3 * mi.n_u);
-            for j in 0..mi.n_u {
+            for (j, k) in cu.chunks_exact(3).enumerate() {
+                let aj = a[j];
                 for i in 0..3 {
-                    let k = cu[3 * j + i];
                     for l in 0..TL {
-                        acc[i][l] = fma(k, a[j][l], acc[i][l]);
+                        acc[i][l] = fma::<F>(k[i], aj[l], acc[i][l]);
                     }
                 }
             }
-            for j in 0..na {
+            for (j, k) in cw.chunks_exact(9).enumerate() {
+                let aj = a[j];
                 for q in 0..9 {
-                    let k = cw[9 * j + q];
                     for l in 0..TL {
-                        acc[3 + q][l] = fma(k, a[j][l], acc[3 + q][l]);
+                        acc[3 + q][l] = fma::<F>(k[q], aj[l], acc[3 + q][l]);
                     }
                 }
             }
