@@ -426,6 +426,10 @@ pub struct StudyOptions {
     /// Only this modelling (repeatable; default: all).
     #[arg(long = "modelling")]
     pub modellings: Vec<String>,
+    /// Skip the propeller node replay check of the runs (it costs as much as the propeller's
+    /// part of the run again); `slipstream replay RECORDING --node propeller` checks one later.
+    #[arg(long)]
+    pub no_replay: bool,
     /// Only this run, `CONDITION.MODELLING` (repeatable; default: every run the other filters keep).
     #[arg(long = "run")]
     pub runs: Vec<String>,
@@ -554,7 +558,9 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
                     if let Err(e) = identify(&exe, &o, &study.study.identify) {
                         o.error = Some(format!("identification: {e:#}"));
                     }
-                    replay_propeller(&exe, &o);
+                    if !opts.no_replay {
+                        replay_propeller(&exe, &o);
+                    }
                 } else {
                     o.error = Some(format!(
                         "slipstream run exited with {status} (see {})",
@@ -579,7 +585,7 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
     // Runs kept from before (recorded and identified) without a replay check get one now.
     for o in outcomes
         .iter()
-        .filter(|o| o.identify_json().exists() && !o.replay_json().exists())
+        .filter(|o| !opts.no_replay && o.identify_json().exists() && !o.replay_json().exists())
     {
         replay_propeller(&exe, o);
     }

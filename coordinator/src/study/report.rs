@@ -70,7 +70,7 @@ fn replay_verdict(path: &Path) -> String {
         .ok()
         .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
     else {
-        return "-".into();
+        return "not checked".into();
     };
     if let Some(e) = v["error"].as_str() {
         let last = e.lines().last().unwrap_or(e).replace('|', "/");
