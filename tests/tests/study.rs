@@ -186,7 +186,10 @@ fn a_bad_study_file_names_file_line_and_column() {
     ]);
     assert!(!o.status.success());
     let e = stderr(&o);
-    assert!(e.contains("no run `u18.nope`") && e.contains("u18.thrust-torque"), "{e}");
+    assert!(
+        e.contains("no run `u18.nope`") && e.contains("u18.thrust-torque"),
+        "{e}"
+    );
     // A modelling that does not exist, named with those that do.
     let o = slipstream(&[
         "study",
