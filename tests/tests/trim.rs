@@ -185,16 +185,16 @@ fn the_trim_keeps_the_slipstream_off_the_wing_unless_asked() {
         .join("cases")
         .join(format!("trim-test-{}.toml", std::process::id()));
     std::fs::write(&case, &text).unwrap();
-    let out = s.path("q.mcap");
-    let o = slipstream(&[
-        "run",
-        case.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let _ = std::fs::remove_file(&case);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let rec = Recording::open(&out).unwrap();
+    // The case sits beside the quickstart (its files are relative to it): removed however the
+    // test ends.
+    struct Remove(std::path::PathBuf);
+    impl Drop for Remove {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+    let _remove = Remove(case.clone());
+    let rec = run_case(&case, &s.path("q.mcap"));
     let trims: Vec<v1::StepRequest> = decode(&rec, "aero/trim/request");
     assert!(trims.len() >= 2, "{} trim iterations", trims.len());
     assert!(trims

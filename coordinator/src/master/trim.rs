@@ -2,10 +2,10 @@
 //! Gauss–Seidel order, each node answering with its steady response — the lifting surfaces'
 //! steady loads on the current geometry (without the propellers' particles unless
 //! `slipstream = true`: the slipstream is periodic, not steady), the propellers' steady hub
-//! loads, the beam's static equilibrium under all of them and gravity. The loads are under-relaxed between iterations;
-//! the trim has converged when no beam node moves more than the tolerance. Every trim query
-//! and reply is recorded on the `<role>/trim/...` channels at t0, and the node states the
-//! trim leaves are where step 0 starts.
+//! loads, the beam's static equilibrium under all of them and gravity. The loads are
+//! under-relaxed between iterations; the trim has converged when no beam node moves more than
+//! the tolerance. Every trim query and reply is recorded on the `<role>/trim/...` channels at
+//! t0, and the node states the trim leaves are where step 0 starts.
 
 use super::{Interrupted, Run};
 use anyhow::{anyhow, bail, Result};

@@ -399,7 +399,8 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// The cell's U and W coefficients from its moments M_{k,n}, |k| ≤ p.
 fn cell_coef(c: &Cell, s: &SoaSources) -> Vec<f64> {
     let mi = MultiIndex::get();
-    let mut m = vec![[0.0f64; 3]; mi.n_m];
+    // Moments M_{k,n} at 3·index(k) + n, and the zero slot the coefficient map points at.
+    let mut m = vec![0.0f64; 3 * mi.n_m + 1];
     let mut pw = vec![0.0f64; mi.n_m];
     for p in c.start..c.end {
         let d = [
@@ -416,17 +417,13 @@ fn cell_coef(c: &Cell, s: &SoaSources) -> Vec<f64> {
         }
         for j in 0..mi.n_m {
             for n in 0..3 {
-                m[j][n] += pw[j] * a[n];
+                m[3 * j + n] += pw[j] * a[n];
             }
         }
     }
-    let mut flat = vec![0.0; 3 * mi.n_m + 1];
-    for (j, mj) in m.iter().enumerate() {
-        flat[3 * j..3 * j + 3].copy_from_slice(mj);
-    }
     let mut out = vec![0.0; mi.n_u * 3 + mi.n_a * 9];
     for &(o, s, c) in &mi.coef_terms {
-        out[o as usize] += c * flat[s as usize];
+        out[o as usize] += c * m[s as usize];
     }
     out
 }
