@@ -62,6 +62,17 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
             "{f} not in the report"
         );
     }
+    // The phase line pairs the tip's extrema after the perturbation (paper Fig. 7's growing
+    // phase difference): at 22 m/s the growing oscillation has them.
+    let lag_lines: Vec<&str> = report
+        .lines()
+        .filter(|l| l.contains("lag of `thrust-torque` behind `thrust` at the extrema"))
+        .collect();
+    assert_eq!(lag_lines.len(), 2, "{report}");
+    assert!(
+        lag_lines[1].starts_with("- u22:") && lag_lines[1].matches("peak at ").count() >= 3,
+        "{lag_lines:?}"
+    );
     // Every run's propeller node replays bit for bit (issue 8), said in the runs table.
     assert_eq!(
         report.matches("| bit for bit (700 steps) |").count(),

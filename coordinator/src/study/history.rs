@@ -161,6 +161,90 @@ impl History {
             0.0
         }
     }
+
+    /// Peaks and troughs of `v` after `t_from`, with hysteresis: a peak counts once the signal
+    /// has fallen `delta` below it, a trough once it has risen `delta` above it, so ripples
+    /// smaller than `delta` (the propellers' blade passage) do not count. Each is refined by a
+    /// least-squares parabola through the contiguous samples within `delta`/2 of it (at least
+    /// its two neighbours), which also averages such ripples out. The last, unconfirmed
+    /// extremum is left out (the record may cut it off), and so is the level at `t_from` the
+    /// signal first leaves. Returns (time, value, is_peak) in time
+    /// order.
+    pub fn extrema(times: &[f64], v: &[f64], t_from: f64, delta: f64) -> Vec<(f64, f64, bool)> {
+        let n = times.len().min(v.len());
+        let Some(start) = times[..n].iter().position(|t| *t >= t_from) else {
+            return Vec::new();
+        };
+        let mut found = Vec::new();
+        // The candidate peak and trough.
+        let (mut hi, mut lo) = (start, start);
+        let mut looking: Option<bool> = None; // Some(true): looking for a peak.
+        for i in start..n {
+            match looking {
+                None => {
+                    // The level the response leaves (the onset) is not an extremum: the first
+                    // move of `delta` only sets which kind comes first.
+                    if v[i] < v[start] - delta {
+                        looking = Some(false);
+                        lo = i;
+                    } else if v[i] > v[start] + delta {
+                        looking = Some(true);
+                        hi = i;
+                    }
+                }
+                Some(true) => {
+                    if v[i] > v[hi] {
+                        hi = i;
+                    } else if v[i] < v[hi] - delta {
+                        found.push((hi, true));
+                        looking = Some(false);
+                        lo = i;
+                    }
+                }
+                Some(false) => {
+                    if v[i] < v[lo] {
+                        lo = i;
+                    } else if v[i] > v[lo] + delta {
+                        found.push((lo, false));
+                        looking = Some(true);
+                        hi = i;
+                    }
+                }
+            }
+        }
+        found
+            .into_iter()
+            .filter(|(i, _)| *i > start && *i + 1 < n)
+            .map(|(i, is_peak)| {
+                let near = |j: usize| (v[j] - v[i]).abs() <= 0.5 * delta;
+                let mut a = i - 1;
+                while a > start && near(a - 1) {
+                    a -= 1;
+                }
+                let mut b = i + 1;
+                while b + 1 < n && near(b + 1) {
+                    b += 1;
+                }
+                // v ≈ c0 + c1·x + c2·x², x = t_j − t_i: the normal equations.
+                let mut m = nalgebra::Matrix3::<f64>::zeros();
+                let mut r = nalgebra::Vector3::<f64>::zeros();
+                for j in a..=b {
+                    let x = times[j] - times[i];
+                    let p = nalgebra::Vector3::new(1.0, x, x * x);
+                    m += p * p.transpose();
+                    r += p * v[j];
+                }
+                let span = times[b] - times[a];
+                match m.lu().solve(&r) {
+                    Some(c) if c[2] != 0.0 && (c[1] / (2.0 * c[2])).abs() <= span => {
+                        let s = -c[1] / (2.0 * c[2]);
+                        (times[i] + s, c[0] + c[1] * s + c[2] * s * s, is_peak)
+                    }
+                    _ => (times[i], v[i], is_peak),
+                }
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -178,5 +262,42 @@ mod tests {
         // Relative to a non-trivial undeformed orientation.
         let q0 = [(0.3f64).cos(), 0.0, 0.0, (0.3f64).sin()];
         assert!(twist_deg(q0, q0).abs() < 1e-12);
+    }
+
+    /// Extrema of a damped sine: e^{−σs}·sin(ω s) with s = t − τ has its extrema where
+    /// tan(ω s) = ω/σ, i.e. at ω s = atan(ω/σ) + kπ; a lag τ of the whole signal moves every
+    /// extremum by exactly τ. With a 100 Hz ripple of 0.5 % of the first peak added (blade
+    /// passage) and a hysteresis of 5 % of it, no extra extrema may appear, each is found within
+    /// 2 ms of the exact time, and the lag of 30 ms within 1 ms.
+    #[test]
+    fn extrema_recover_the_lag_of_a_shifted_damped_sine() {
+        let (w, sigma, dt) = (2.0 * std::f64::consts::PI * 0.85, 0.5, 0.002);
+        let sig = |t: f64, tau: f64| {
+            let s = t - tau;
+            (-sigma * s).exp() * (w * s).sin()
+                + 0.005 * (2.0 * std::f64::consts::PI * 100.0 * t).sin()
+        };
+        let t: Vec<f64> = (0..1250).map(|k| k as f64 * dt).collect();
+        let a: Vec<f64> = t.iter().map(|t| sig(*t, 0.0)).collect();
+        let b: Vec<f64> = t.iter().map(|t| sig(*t, 0.03)).collect();
+        let ea = History::extrema(&t, &a, 0.0, 0.05);
+        let eb = History::extrema(&t, &b, 0.0, 0.05);
+        // Exact extrema of the damped sine: w·s = atan(w/σ) + kπ.
+        let phi = (w / sigma).atan();
+        let exact: Vec<f64> = (0..4)
+            .map(|k| (phi + k as f64 * std::f64::consts::PI) / w)
+            .collect();
+        assert_eq!(ea.len(), 4, "{ea:?}");
+        assert_eq!(eb.len(), 4, "{eb:?}");
+        for (k, ((ta, _, pa), (tb, _, pb))) in ea.iter().zip(&eb).enumerate() {
+            assert_eq!(pa, pb);
+            assert_eq!(*pa, k % 2 == 0, "first extremum a peak");
+            assert!(
+                (ta - exact[k]).abs() < 2e-3,
+                "extremum {k}: {ta} vs {}",
+                exact[k]
+            );
+            assert!((tb - ta - 0.03).abs() < 1e-3, "lag {k}: {}", tb - ta);
+        }
     }
 }

@@ -245,35 +245,18 @@ fn roots_svg(path: &Path, title: &str, series: &[(String, &[IdMode])]) -> Result
     Ok(())
 }
 
-/// Lag (s) of `b` behind `a` that maximises their correlation over [t_a, t_b], searched within
-/// ±`max_lag`.
-fn lag(h_a: &History, h_b: &History, t_a: f64, t_b: f64, max_lag: f64) -> Option<f64> {
-    let dt = h_a.t.get(1).zip(h_a.t.first()).map(|(b, a)| b - a)?;
-    if dt <= 0.0 {
-        return None;
-    }
-    let idx = |h: &History, t: f64| h.t.iter().position(|x| *x >= t - 1e-9);
-    let (ia, ib) = (idx(h_a, t_a)?, idx(h_a, t_b).unwrap_or(h_a.t.len()));
-    let ja = idx(h_b, t_a)?;
-    let n = ib.saturating_sub(ia);
-    let k_max = (max_lag / dt).round() as isize;
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-    let a: Vec<f64> = h_a.dz.get(ia..ia + n)?.to_vec();
-    let ma = mean(&a);
-    let mut best = (f64::NEG_INFINITY, 0isize);
-    for k in -k_max..=k_max {
-        let s = ja as isize + k;
-        if s < 0 || (s as usize + n) > h_b.dz.len() {
-            continue;
-        }
-        let b = &h_b.dz[s as usize..s as usize + n];
-        let mb = mean(b);
-        let c: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-        if c > best.0 {
-            best = (c, k);
-        }
-    }
-    best.0.is_finite().then(|| best.1 as f64 * dt)
+/// Pair two runs' extrema in order, peak with peak and trough with trough, while they are within
+/// `max_lag` of each other: (time in `a`, lag of `b` behind `a`, is_peak) for each pair.
+fn extremum_lags(
+    a: &[(f64, f64, bool)],
+    b: &[(f64, f64, bool)],
+    max_lag: f64,
+) -> Vec<(f64, f64, bool)> {
+    a.iter()
+        .zip(b)
+        .take_while(|(x, y)| x.2 == y.2 && (y.0 - x.0).abs() < max_lag)
+        .map(|(x, y)| (x.0, y.0 - x.0, x.2))
+        .collect()
 }
 
 /// Write the report; returns its path.
@@ -586,34 +569,40 @@ pub fn write(
             let (Some(ha), Some(hb)) = (&a.hist, &b.hist) else {
                 continue;
             };
-            let t_end =
-                ha.t.last()
-                    .copied()
-                    .unwrap_or(0.0)
-                    .min(hb.t.last().copied().unwrap_or(0.0));
-            let t0 = s.identify.start;
-            let w = ((t_end - t0) / 3.0).max(0.0);
-            // Search within half a period of the reference run's least-damped mode.
+            // Pair the extrema of tip Δz after the perturbation in order (peak with peak,
+            // trough with trough): the lag at each is the time between them. An extremum counts
+            // once the signal has moved back by 5 % of the reference's range after the
+            // perturbation (blade-passage ripple does not count); pairs stop at the first that
+            // are more than a quarter period of the reference's lowest mode apart.
+            let t0 = a.o.run.perturbation_start.unwrap_or(s.identify.start);
+            let t_end = ha.t.last().copied().unwrap_or(t0);
+            let delta = 0.05 * History::peak_to_peak(&ha.t, &ha.dz, t0, t_end);
             let f = a
                 .modes
                 .iter()
-                .min_by(|x, y| x.damping_ratio.total_cmp(&y.damping_ratio))
                 .map(|m| m.frequency_hz)
-                .filter(|f| *f > 0.0);
-            let max_lag = f.map_or(0.5, |f| 0.5 / f);
-            let shown = |l: Option<f64>| match l {
-                Some(x) if x.abs() < 0.9 * max_lag => format!("{x:+.3} s"),
-                Some(_) => "at the search bound (no clear lag)".into(),
-                None => "-".into(),
-            };
-            let early = shown(lag(ha, hb, t0, t0 + w, max_lag));
-            let late = shown(lag(ha, hb, t_end - w, t_end, max_lag));
+                .filter(|f| *f > 0.0)
+                .min_by(|x, y| x.total_cmp(y));
+            let lags = extremum_lags(
+                &History::extrema(&ha.t, &ha.dz, t0, delta),
+                &History::extrema(&hb.t, &hb.dz, t0, delta),
+                f.map_or(0.25, |f| 0.25 / f),
+            );
+            let shown: Vec<String> = lags
+                .iter()
+                .map(|(t, lag, peak)| {
+                    format!(
+                        "{} at {t:.3} s: {:+.0} ms",
+                        if *peak { "peak" } else { "trough" },
+                        1e3 * lag
+                    )
+                })
+                .collect();
             writeln!(
                 r,
-                "- {}: lag of `{full}` behind `{reference}` in tip Δz (within ±{max_lag:.3} s): {early} over [{t0:.2}, {:.2}] s, {late} over [{:.2}, {t_end:.2}] s.",
+                "- {}: lag of `{full}` behind `{reference}` at the extrema of tip Δz after the perturbation at {t0} s: {}.",
                 c.name,
-                t0 + w,
-                t_end - w
+                if shown.is_empty() { "no extrema paired".to_string() } else { shown.join(", ") }
             )?;
         }
     }
