@@ -73,6 +73,16 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
         lag_lines[1].starts_with("- u22:") && lag_lines[1].matches("peak at ").count() >= 3,
         "{lag_lines:?}"
     );
+    // The tip's decay at 22 m/s grows (negative ζ from the logarithmic decrement), as the
+    // identified modes say, in both modellings.
+    let decay_22: Vec<f64> = report
+        .lines()
+        .filter(|l| l.contains(" extrema)"))
+        .filter_map(|l| l.split("22 m/s: ").nth(1))
+        .filter_map(|t| t.split("ζ = ").nth(1)?.split(' ').next()?.parse().ok())
+        .collect();
+    assert_eq!(decay_22.len(), 2, "{report}");
+    assert!(decay_22.iter().all(|z| *z < 0.0), "{decay_22:?}");
     // Every run's propeller node replays bit for bit (issue 8), said in the runs table.
     assert_eq!(
         report.matches("| bit for bit (700 steps) |").count(),
@@ -92,6 +102,24 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
         "{}",
         stderr(&again)
     );
+    // A run whose recording was removed (they are large) stays done: its modes stay in the
+    // report and the flutter speeds are still interpolated.
+    std::fs::remove_file(runs.join("u22.thrust/recording.mcap")).unwrap();
+    let pruned = slipstream(&[
+        "study",
+        study.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(pruned.status.success(), "{}", stderr(&pruned));
+    assert!(
+        stderr(&pruned).contains("0 runs to do, 4 kept"),
+        "{}",
+        stderr(&pruned)
+    );
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(report.contains("| not kept |"), "{report}");
+    assert_eq!(report.matches("→ flutter speed ").count(), 2, "{report}");
 }
 
 #[test]

@@ -247,6 +247,39 @@ impl History {
     }
 }
 
+/// Frequency and damping ratio of a decaying oscillation from its successive extrema (from
+/// [`History::extrema`]): the half-cycle amplitudes A_k = |x_{k+1} − x_k| (peak to trough, so
+/// the level it settles to cancels) fall as e^{−σ·T/2} per half period T/2 for a damped sine, so
+/// the least-squares slope of ln A_k against k is −δ with δ = σT/2 = πζ/√(1−ζ²), i.e.
+/// ζ = δ/√(π² + δ²); the frequency is 1/(2·mean half period). Needs three extrema (two
+/// amplitudes); `None` otherwise. Negative ζ: a growing oscillation.
+pub fn decay(extrema: &[(f64, f64, bool)]) -> Option<(f64, f64)> {
+    if extrema.len() < 3 {
+        return None;
+    }
+    let amp: Vec<f64> = extrema
+        .windows(2)
+        .map(|w| (w[1].1 - w[0].1).abs().ln())
+        .collect();
+    if amp.iter().any(|a| !a.is_finite()) {
+        return None;
+    }
+    let n = amp.len() as f64;
+    let k_mean = (n - 1.0) / 2.0;
+    let a_mean = amp.iter().sum::<f64>() / n;
+    let (num, den) = amp
+        .iter()
+        .enumerate()
+        .fold((0.0, 0.0), |(num, den), (k, a)| {
+            let dk = k as f64 - k_mean;
+            (num + dk * (a - a_mean), den + dk * dk)
+        });
+    let delta = -num / den;
+    let half_period = (extrema[extrema.len() - 1].0 - extrema[0].0) / (extrema.len() - 1) as f64;
+    let zeta = delta / (std::f64::consts::PI.powi(2) + delta * delta).sqrt();
+    Some((0.5 / half_period, zeta))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -270,6 +303,31 @@ mod tests {
     /// passage) and a hysteresis of 5 % of it, no extra extrema may appear, each is found within
     /// 2 ms of the exact time, and the lag of 30 ms within 1 ms.
     #[test]
+    /// Decay of c + e^{−σt}·sin(ωt): exact half-cycle ratio e^{−σπ/ω}, so ζ = σ/√(σ² + ω²)
+    /// and f = ω/2π; found from the sampled extrema (dt = 2 ms) within 1e-3 in ζ and 0.2 % in
+    /// f, for a decaying and a growing oscillation.
+    #[test]
+    fn decay_recovers_frequency_and_damping_of_a_damped_sine() {
+        let w = 2.0 * std::f64::consts::PI * 0.85;
+        for sigma in [0.5, -0.2] {
+            let t: Vec<f64> = (0..2500).map(|k| k as f64 * 0.002).collect();
+            let v: Vec<f64> = t
+                .iter()
+                .map(|t| 1.3 + (-sigma * t).exp() * (w * t).sin())
+                .collect();
+            let ex = History::extrema(&t, &v, 0.0, 0.05);
+            assert!(ex.len() >= 4, "{ex:?}");
+            let (f, zeta) = decay(&ex).unwrap();
+            let exact = sigma / (sigma * sigma + w * w).sqrt();
+            assert!(
+                (zeta - exact).abs() < 1e-3,
+                "σ = {sigma}: ζ {zeta} vs {exact}"
+            );
+            assert!((f / 0.85 - 1.0).abs() < 2e-3, "σ = {sigma}: f {f}");
+        }
+        assert!(decay(&[(0.0, 1.0, true), (0.5, -1.0, false)]).is_none());
+    }
+
     fn extrema_recover_the_lag_of_a_shifted_damped_sine() {
         let (w, sigma, dt) = (2.0 * std::f64::consts::PI * 0.85, 0.5, 0.002);
         let sig = |t: f64, tau: f64| {

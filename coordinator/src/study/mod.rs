@@ -503,7 +503,9 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
             error: None,
             wall_s: None,
         };
-        if opts.dry_run || (!opts.force && o.identify_json().exists() && o.recording().exists()) {
+        // A run is done once identified; its recording may have been removed since (the
+        // report then has its modes but not its histories).
+        if opts.dry_run || (!opts.force && o.identify_json().exists()) {
             outcomes.push(o);
         } else {
             queue.push(o);
@@ -583,10 +585,12 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
         }
     }
     // Runs kept from before (recorded and identified) without a replay check get one now.
-    for o in outcomes
-        .iter()
-        .filter(|o| !opts.no_replay && o.identify_json().exists() && !o.replay_json().exists())
-    {
+    for o in outcomes.iter().filter(|o| {
+        !opts.no_replay
+            && o.identify_json().exists()
+            && o.recording().exists()
+            && !o.replay_json().exists()
+    }) {
         replay_propeller(&exe, o);
     }
     for o in outcomes.iter_mut().filter(|o| o.wall_s.is_none()) {

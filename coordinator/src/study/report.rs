@@ -245,6 +245,14 @@ fn roots_svg(path: &Path, title: &str, series: &[(String, &[IdMode])]) -> Result
     Ok(())
 }
 
+/// Extrema of the tip's vertical displacement after `t0`: one counts once the response has
+/// moved back by 5 % of its range after `t0`, so the blade-passage ripple does not.
+fn tip_extrema(h: &History, t0: f64) -> Vec<(f64, f64, bool)> {
+    let t_end = h.t.last().copied().unwrap_or(t0);
+    let delta = 0.05 * History::peak_to_peak(&h.t, &h.dz, t0, t_end);
+    History::extrema(&h.t, &h.dz, t0, delta)
+}
+
 /// Pair two runs' extrema in order, peak with peak and trough with trough, while they are within
 /// `max_lag` of each other: (time in `a`, lag of `b` behind `a`, is_peak) for each pair.
 fn extremum_lags(
@@ -361,12 +369,12 @@ pub fn write(
     for d in &data {
         let c = &d.o.run.condition;
         let sim = d.o.run.t_end - d.o.run.t0;
-        let mb = std::fs::metadata(d.o.recording())
-            .map(|m| m.len() as f64 / 1e6)
-            .unwrap_or(0.0);
+        let size = std::fs::metadata(d.o.recording()).map_or("not kept".into(), |m| {
+            format!("{:.1}", m.len() as f64 / 1e6 / sim.max(1e-12))
+        });
         writeln!(
             r,
-            "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {} |",
             d.o.run.name,
             c.speed,
             c.rpm.map_or("-".into(), |x| format!("{x}")),
@@ -377,7 +385,7 @@ pub fn write(
             d.o.wall_s.map_or("-".into(), |w| format!("{w:.1}")),
             d.o.wall_s
                 .map_or("-".into(), |w| format!("{:.1} s", w / sim.max(1e-12))),
-            mb / sim.max(1e-12),
+            size,
             replay_verdict(&d.o.replay_json())
         )?;
     }
@@ -509,6 +517,52 @@ pub fn write(
         }
     }
 
+    // The same from the tip's decay, independent of the identification's choice of modes.
+    writeln!(r, "\n## Decay of the tip response\n")?;
+    writeln!(r, "Frequency and damping ratio of the tip's vertical oscillation after the perturbation from its extrema (each counted once the response has moved back by 5 % of its range; the last one, which the record may cut off, left out): the logarithmic decrement of the half-cycle amplitudes, ζ = δ/√(π² + δ²), fitted over all of them; the first mode dominates the tip's motion. It needs three extrema. Zero crossing interpolated as above.\n")?;
+    let mut short = Vec::new();
+    for (rpm, conds) in &by_rpm {
+        for m in &study.modelling {
+            let pts: Vec<(f64, f64, f64, usize)> = conds
+                .iter()
+                .filter_map(|c| {
+                    let d = get(&c.name, &m.name)?;
+                    let h = d.hist.as_ref()?;
+                    let ex = tip_extrema(h, d.o.run.perturbation_start.unwrap_or(s.identify.start));
+                    let Some((f, z)) = history::decay(&ex) else {
+                        short.push(format!("{} ({} extrema)", d.o.run.name, ex.len()));
+                        return None;
+                    };
+                    Some((c.speed, f, z, ex.len()))
+                })
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            let zs: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
+            let list: Vec<String> = pts
+                .iter()
+                .map(|(u, f, z, n)| format!("{u} m/s: {f:.3} Hz, ζ = {z:+.4} ({n} extrema)"))
+                .collect();
+            writeln!(
+                r,
+                "- RPM {rpm}, **{}**: {} → zero crossing {}",
+                m.name,
+                list.join(", "),
+                flutter_speed(&zs).map_or("not bracketed by these speeds".into(), |u| format!(
+                    "{u:.2} m/s"
+                ))
+            )?;
+        }
+    }
+    if !short.is_empty() {
+        writeln!(
+            r,
+            "- Too few extrema after the perturbation for a decrement: {}.",
+            short.join(", ")
+        )?;
+    }
+
     // Plots.
     writeln!(r, "\n## Plots\n")?;
     for c in &study.condition {
@@ -570,13 +624,10 @@ pub fn write(
                 continue;
             };
             // Pair the extrema of tip Δz after the perturbation in order (peak with peak,
-            // trough with trough): the lag at each is the time between them. An extremum counts
-            // once the signal has moved back by 5 % of the reference's range after the
-            // perturbation (blade-passage ripple does not count); pairs stop at the first that
-            // are more than a quarter period of the reference's lowest mode apart.
+            // trough with trough): the lag at each is the time between them ([`tip_extrema`]);
+            // pairs stop at the first that are more than a quarter period of the reference's
+            // lowest mode apart.
             let t0 = a.o.run.perturbation_start.unwrap_or(s.identify.start);
-            let t_end = ha.t.last().copied().unwrap_or(t0);
-            let delta = 0.05 * History::peak_to_peak(&ha.t, &ha.dz, t0, t_end);
             let f = a
                 .modes
                 .iter()
@@ -584,8 +635,8 @@ pub fn write(
                 .filter(|f| *f > 0.0)
                 .min_by(|x, y| x.total_cmp(y));
             let lags = extremum_lags(
-                &History::extrema(&ha.t, &ha.dz, t0, delta),
-                &History::extrema(&hb.t, &hb.dz, t0, delta),
+                &tip_extrema(ha, t0),
+                &tip_extrema(hb, t0),
                 f.map_or(0.25, |f| 0.25 / f),
             );
             let shown: Vec<String> = lags
