@@ -24,13 +24,17 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
     let s = Scratch::new("study");
     let study = workspace().join("tests/cases/study.toml");
     let out = s.path("out");
-    let o = slipstream(&[
-        "study",
-        study.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let run_study = || {
+        let o = slipstream(&[
+            "study",
+            study.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    run_study();
     let runs = out.join("runs");
     for m in ["thrust", "thrust-torque"] {
         let stable = least_damping(&runs.join(format!("u18.{m}/identify.json")));
@@ -90,33 +94,13 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
         "{report}"
     );
     // Run again: every run is kept, the report rewritten.
-    let again = slipstream(&[
-        "study",
-        study.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(again.status.success(), "{}", stderr(&again));
-    assert!(
-        stderr(&again).contains("0 runs to do, 4 kept"),
-        "{}",
-        stderr(&again)
-    );
+    let again = run_study();
+    assert!(again.contains("0 runs to do, 4 kept"), "{again}");
     // A run whose recording was removed (they are large) stays done: its modes stay in the
     // report and the flutter speeds are still interpolated.
     std::fs::remove_file(runs.join("u22.thrust/recording.mcap")).unwrap();
-    let pruned = slipstream(&[
-        "study",
-        study.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(pruned.status.success(), "{}", stderr(&pruned));
-    assert!(
-        stderr(&pruned).contains("0 runs to do, 4 kept"),
-        "{}",
-        stderr(&pruned)
-    );
+    let pruned = run_study();
+    assert!(pruned.contains("0 runs to do, 4 kept"), "{pruned}");
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(report.contains("| not kept |"), "{report}");
     assert_eq!(report.matches("→ flutter speed ").count(), 2, "{report}");
