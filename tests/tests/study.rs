@@ -87,6 +87,18 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
         .collect();
     assert_eq!(decay_22.len(), 2, "{report}");
     assert!(decay_22.iter().all(|z| *z < 0.0), "{decay_22:?}");
+    // The tip's mode line names the tip's frequency at 22 m/s, where the tip oscillates at
+    // about 4.3 Hz (extrema 0.234 s apart; the identification of this case finds 1.69 Hz, so it
+    // says "not identified"). The 18 m/s response is too damped for extrema.
+    let tip_mode: Vec<&str> = report
+        .lines()
+        .filter(|l| l.contains(", tip's mode: "))
+        .collect();
+    assert_eq!(tip_mode.len(), 2, "{report}");
+    assert!(
+        tip_mode.iter().all(|l| l.contains("22 m/s")),
+        "{tip_mode:?}"
+    );
     // Every run's propeller node replays bit for bit (issue 8), said in the runs table.
     assert_eq!(
         report.matches("| bit for bit (700 steps) |").count(),

@@ -253,6 +253,21 @@ fn tip_extrema(h: &History, t0: f64) -> Vec<(f64, f64, bool)> {
     History::extrema(&h.t, &h.dz, t0, delta)
 }
 
+/// The items joined by commas, or `empty` when there are none.
+fn joined(items: &[String], empty: &str) -> String {
+    if items.is_empty() {
+        empty.to_string()
+    } else {
+        items.join(", ")
+    }
+}
+
+/// Frequency of an oscillation from its extrema: half a period between neighbours.
+fn tip_frequency(ex: &[(f64, f64, bool)]) -> Option<f64> {
+    let (first, last) = (ex.first()?, ex.last()?);
+    (ex.len() >= 2 && last.0 > first.0).then(|| (ex.len() - 1) as f64 / (2.0 * (last.0 - first.0)))
+}
+
 /// Pair two runs' extrema in order, peak with peak and trough with trough, while they are within
 /// `max_lag` of each other: (time in `a`, lag of `b` behind `a`, is_peak) for each pair.
 fn extremum_lags(
@@ -517,6 +532,59 @@ pub fn write(
         }
     }
 
+    // The mode the tip shows: which modes the identification finds varies from run to run, the
+    // one the tip oscillates in is there in every run that finds it.
+    writeln!(r, "\nDamping ratio of the tip's mode: the identified mode nearest the frequency of the tip's vertical oscillation after the perturbation (from the time between its extrema, [below](#decay-of-the-tip-response)), if one is within 25 % of it; and where it crosses zero.\n")?;
+    for (rpm, conds) in &by_rpm {
+        for m in &study.modelling {
+            let mut missing = Vec::new();
+            let pts: Vec<(f64, f64, f64)> = conds
+                .iter()
+                .filter_map(|c| {
+                    let d = get(&c.name, &m.name)?;
+                    let t0 = d.o.run.perturbation_start.unwrap_or(s.identify.start);
+                    let ex = tip_extrema(d.hist.as_ref()?, t0);
+                    let tip_f = tip_frequency(&ex)?;
+                    let mode = d
+                        .modes
+                        .iter()
+                        .filter(|x| (x.frequency_hz / tip_f - 1.0).abs() < 0.25)
+                        .min_by(|x, y| {
+                            (x.frequency_hz - tip_f)
+                                .abs()
+                                .total_cmp(&(y.frequency_hz - tip_f).abs())
+                        });
+                    if mode.is_none() {
+                        missing.push(format!("{} m/s (tip {tip_f:.3} Hz)", c.speed));
+                    }
+                    mode.map(|x| (c.speed, x.frequency_hz, x.damping_ratio))
+                })
+                .collect();
+            if pts.is_empty() && missing.is_empty() {
+                continue;
+            }
+            let zs: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
+            let list: Vec<String> = pts
+                .iter()
+                .map(|(u, f, z)| format!("{u} m/s: {f:.3} Hz, ζ = {z:+.4}"))
+                .collect();
+            writeln!(
+                r,
+                "- RPM {rpm}, **{}**, tip's mode: {}{} → zero crossing {}",
+                m.name,
+                joined(&list, "none"),
+                if missing.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (not identified at {})", missing.join(", "))
+                },
+                flutter_speed(&zs).map_or("not bracketed by these speeds".into(), |u| format!(
+                    "{u:.2} m/s"
+                ))
+            )?;
+        }
+    }
+
     // The same from the tip's decay, independent of the identification's choice of modes.
     writeln!(r, "\n## Decay of the tip response\n")?;
     writeln!(r, "Frequency and damping ratio of the tip's vertical oscillation after the perturbation from its extrema (each counted once the response has moved back by 5 % of its range; the last one, which the record may cut off, left out): the logarithmic decrement of the half-cycle amplitudes, ζ = δ/√(π² + δ²), fitted over all of them; the first mode dominates the tip's motion. It needs three extrema. Zero crossing interpolated as above.\n")?;
@@ -686,16 +754,8 @@ pub fn write(
             r,
             "- {}: tip twist peak to peak after the perturbation: {}; least damping: {}.",
             c.name,
-            if twist.is_empty() {
-                "-".into()
-            } else {
-                twist.join(", ")
-            },
-            if damp.is_empty() {
-                "-".into()
-            } else {
-                damp.join(", ")
-            }
+            joined(&twist, "-"),
+            joined(&damp, "-")
         )?;
     }
     let path = opts.out.join("report.md");
