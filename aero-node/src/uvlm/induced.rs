@@ -215,12 +215,151 @@ pub fn particle_velocity(
     alpha.cross(&r) * (g / (FOUR_PI * d * d * d))
 }
 
+/// Gaussian vortex particles in structure-of-arrays form, so that the velocity they induce at a
+/// point is a loop the compiler vectorises.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ParticleArrays {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
+    pub ax: Vec<f64>,
+    pub ay: Vec<f64>,
+    pub az: Vec<f64>,
+    pub sigma: Vec<f64>,
+}
+
+/// Beyond ρ = |r|/σ = 8 the Gaussian's g(ρ) is 1 to double precision ([`gaussian_g`]).
+const RHO_FAR_SQ: f64 = 64.0;
+
+/// Independent partial sums per lane (the compiler does not reassociate floating-point sums,
+/// so the lanes are written out for it).
+const LANES: usize = 8;
+
+impl ParticleArrays {
+    pub fn push(&mut self, x: &Vector3<f64>, alpha: &Vector3<f64>, sigma: f64) {
+        self.x.push(x.x);
+        self.y.push(x.y);
+        self.z.push(x.z);
+        self.ax.push(alpha.x);
+        self.ay.push(alpha.y);
+        self.az.push(alpha.z);
+        self.sigma.push(sigma);
+    }
+
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// The sum of [`particle_velocity`] over the particles at `p`: every particle's singular
+    /// velocity α × r/(4π|r|³) in a vectorised pass, then, for those within 8σ of `p`, the
+    /// Gaussian core's correction (g(ρ) − 1) times it.
+    pub fn velocity(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU has the features the function is compiled for.
+                return unsafe { particles_avx512(self, p) };
+            }
+            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                // SAFETY: as above.
+                return unsafe { particles_avx2(self, p) };
+            }
+        }
+        particles_gen(self, p)
+    }
+}
+
+/// Lanes `j0..j0 + LANES` of the singular sum, added to `acc`; true if one is within 8σ.
+#[inline(always)]
+fn particles_lanes(
+    s: &ParticleArrays,
+    j0: usize,
+    p: &Vector3<f64>,
+    acc: &mut [[f64; LANES]; 3],
+) -> bool {
+    let lane = |v: &Vec<f64>| -> [f64; LANES] { v[j0..j0 + LANES].try_into().unwrap() };
+    let (x, y, z) = (lane(&s.x), lane(&s.y), lane(&s.z));
+    let (ax, ay, az, sg) = (lane(&s.ax), lane(&s.ay), lane(&s.az), lane(&s.sigma));
+    let mut close = false;
+    for l in 0..LANES {
+        let (rx, ry, rz) = (p.x - x[l], p.y - y[l], p.z - z[l]);
+        let d2 = rx * rx + ry * ry + rz * rz;
+        let k = if d2 > 1e-28 {
+            1.0 / (FOUR_PI * d2 * d2.sqrt())
+        } else {
+            0.0
+        };
+        acc[0][l] += (ay[l] * rz - az[l] * ry) * k;
+        acc[1][l] += (az[l] * rx - ax[l] * rz) * k;
+        acc[2][l] += (ax[l] * ry - ay[l] * rx) * k;
+        close |= d2 < RHO_FAR_SQ * sg[l] * sg[l];
+    }
+    close
+}
+
+/// The Gaussian core's correction of particle `j` at `p` (zero beyond 8σ).
+#[inline(always)]
+fn core_correction(s: &ParticleArrays, j: usize, p: &Vector3<f64>) -> Vector3<f64> {
+    let r = Vector3::new(p.x - s.x[j], p.y - s.y[j], p.z - s.z[j]);
+    let d2 = r.norm_squared();
+    let sg = s.sigma[j];
+    if d2 >= RHO_FAR_SQ * sg * sg || d2 <= 1e-28 {
+        return Vector3::zeros();
+    }
+    let d = d2.sqrt();
+    let a = Vector3::new(s.ax[j], s.ay[j], s.az[j]);
+    a.cross(&r) * ((gaussian_g(d / sg) - 1.0) / (FOUR_PI * d2 * d))
+}
+
+#[inline(always)]
+fn particles_gen(s: &ParticleArrays, p: &Vector3<f64>) -> Vector3<f64> {
+    let n = s.len();
+    let full = n - n % LANES;
+    let mut acc = [[0.0f64; LANES]; 3];
+    let mut corr = Vector3::zeros();
+    for j0 in (0..full).step_by(LANES) {
+        if particles_lanes(s, j0, p, &mut acc) {
+            for j in j0..j0 + LANES {
+                corr += core_correction(s, j, p);
+            }
+        }
+    }
+    let mut u = Vector3::new(
+        acc[0].iter().sum::<f64>(),
+        acc[1].iter().sum::<f64>(),
+        acc[2].iter().sum::<f64>(),
+    );
+    for j in full..n {
+        u += particle_velocity(
+            p,
+            &Vector3::new(s.x[j], s.y[j], s.z[j]),
+            &Vector3::new(s.ax[j], s.ay[j], s.az[j]),
+            s.sigma[j],
+        );
+    }
+    u + corr
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn particles_avx512(s: &ParticleArrays, p: &Vector3<f64>) -> Vector3<f64> {
+    particles_gen(s, p)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn particles_avx2(s: &ParticleArrays, p: &Vector3<f64>) -> Vector3<f64> {
+    particles_gen(s, p)
+}
+
 /// External vorticity received on the bus (propeller wake particles, blade bound segments).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ExternalInduction {
-    pub particle_position: Vec<Vector3<f64>>,
-    pub particle_strength: Vec<Vector3<f64>>,
-    pub particle_sigma: Vec<f64>,
+    pub particles: ParticleArrays,
     pub segment_start: Vec<Vector3<f64>>,
     pub segment_end: Vec<Vector3<f64>>,
     pub segment_gamma: Vec<f64>,
@@ -249,11 +388,9 @@ impl ExternalInduction {
     /// Read the propeller's particle field, refusing mis-sized or non-finite data.
     pub fn from_wire(p: &v1::ParticleField, step: u64) -> Result<Self> {
         let n = p.position.len() / 3;
-        let mut out = ExternalInduction {
-            particle_position: vecs("position", &p.position, n, step)?,
-            particle_strength: vecs("strength", &p.strength, n, step)?,
-            ..Default::default()
-        };
+        let mut out = ExternalInduction::default();
+        let position = vecs("position", &p.position, n, step)?;
+        let strength = vecs("strength", &p.strength, n, step)?;
         if p.sigma.len() != n {
             return Err(AeroError::BeamState(format!(
                 "step {step}: particles.sigma has {} values for {n} particles",
@@ -266,7 +403,9 @@ impl ExternalInduction {
                 p.sigma[i]
             )));
         }
-        out.particle_sigma = p.sigma.clone();
+        for ((x, a), sigma) in position.iter().zip(&strength).zip(&p.sigma) {
+            out.particles.push(x, a, *sigma);
+        }
         if let Some(b) = &p.blades {
             let k = b.gamma.len();
             out.segment_start = vecs("blades.start", &b.start, k, step)?;
@@ -290,20 +429,12 @@ impl ExternalInduction {
 
     /// True when there is nothing to induce.
     pub fn is_empty(&self) -> bool {
-        self.particle_position.is_empty() && self.segment_gamma.is_empty()
+        self.particles.is_empty() && self.segment_gamma.is_empty()
     }
 
     /// Velocity induced at `p` by every particle and blade segment.
     pub fn velocity(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        let mut v = Vector3::zeros();
-        for i in 0..self.particle_position.len() {
-            v += particle_velocity(
-                p,
-                &self.particle_position[i],
-                &self.particle_strength[i],
-                self.particle_sigma[i],
-            );
-        }
+        let mut v = self.particles.velocity(p);
         for i in 0..self.segment_gamma.len() {
             v += segment_velocity(
                 p,
@@ -313,5 +444,47 @@ impl ExternalInduction {
             ) * self.segment_gamma[i];
         }
         v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The vectorised sum over particles equals the sum of the one-particle kernel (Gaussian
+    /// core, paper eq. 6) to rounding, with particles well inside 8σ of the point (the core
+    /// correction), one at the point (no velocity) and far ones (the singular kernel): 1e-12 of
+    /// the largest term. 1003 particles, so the lanes' remainder is used too.
+    #[test]
+    fn vectorised_particle_sum_equals_the_kernel_sum() {
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let p = Vector3::new(0.1, -0.2, 0.05);
+        let mut s = ParticleArrays::default();
+        let (mut reference, mut largest) = (Vector3::zeros(), 0.0f64);
+        for k in 0..1003 {
+            let scale = if k % 5 == 0 { 0.05 } else { 1.0 };
+            let x = if k == 7 {
+                p
+            } else {
+                p + Vector3::new(rnd(), rnd(), rnd()) * scale
+            };
+            let a = Vector3::new(rnd(), rnd(), rnd()) * 1e-3;
+            let sigma = 0.02 * (1.5 + rnd());
+            s.push(&x, &a, sigma);
+            let u = particle_velocity(&p, &x, &a, sigma);
+            largest = largest.max(u.norm());
+            reference += u;
+        }
+        let u = s.velocity(&p);
+        assert!(
+            (u - reference).norm() < 1e-12 * largest,
+            "{u:?} vs {reference:?} (largest term {largest:e})"
+        );
     }
 }
