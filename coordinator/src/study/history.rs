@@ -168,8 +168,7 @@ impl History {
     /// least-squares parabola through the contiguous samples within `delta`/2 of it (at least
     /// its two neighbours), which also averages such ripples out. The last, unconfirmed
     /// extremum is left out (the record may cut it off), and so is the level at `t_from` the
-    /// signal first leaves. Returns (time, value, is_peak) in time
-    /// order.
+    /// signal first leaves. Returns (time, value, is_peak) in time order.
     pub fn extrema(times: &[f64], v: &[f64], t_from: f64, delta: f64) -> Vec<(f64, f64, bool)> {
         let n = times.len().min(v.len());
         let Some(start) = times[..n].iter().position(|t| *t >= t_from) else {
@@ -251,7 +250,7 @@ impl History {
 /// [`History::extrema`]): the half-cycle amplitudes A_k = |x_{k+1} − x_k| (peak to trough, so
 /// the level it settles to cancels) fall as e^{−σ·T/2} per half period T/2 for a damped sine, so
 /// the least-squares slope of ln A_k against k is −δ with δ = σT/2 = πζ/√(1−ζ²), i.e.
-/// ζ = δ/√(π² + δ²); the frequency is 1/(2·mean half period). Needs three extrema (two
+/// ζ = δ/√(π² + δ²); the frequency is [`frequency`]. Needs three extrema (two
 /// amplitudes); `None` otherwise. Negative ζ: a growing oscillation.
 pub fn decay(extrema: &[(f64, f64, bool)]) -> Option<(f64, f64)> {
     if extrema.len() < 3 {
@@ -275,9 +274,16 @@ pub fn decay(extrema: &[(f64, f64, bool)]) -> Option<(f64, f64)> {
             (num + dk * (a - a_mean), den + dk * dk)
         });
     let delta = -num / den;
-    let half_period = (extrema[extrema.len() - 1].0 - extrema[0].0) / (extrema.len() - 1) as f64;
     let zeta = delta / (std::f64::consts::PI.powi(2) + delta * delta).sqrt();
-    Some((0.5 / half_period, zeta))
+    Some((frequency(extrema)?, zeta))
+}
+
+/// Frequency of an oscillation from its successive extrema: neighbours are half a period apart.
+/// Needs two extrema.
+pub fn frequency(extrema: &[(f64, f64, bool)]) -> Option<f64> {
+    let (first, last) = (extrema.first()?, extrema.last()?);
+    (extrema.len() >= 2 && last.0 > first.0)
+        .then(|| (extrema.len() - 1) as f64 / (2.0 * (last.0 - first.0)))
 }
 
 #[cfg(test)]

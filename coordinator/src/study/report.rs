@@ -50,6 +50,8 @@ pub fn flutter_speed(points: &[(f64, f64)]) -> Option<f64> {
 struct RunData<'a> {
     o: &'a RunOutcome,
     hist: Option<History>,
+    /// Extrema of the tip's vertical displacement after the perturbation ([`tip_extrema`]).
+    tip: Vec<(f64, f64, bool)>,
     modes: Vec<IdMode>,
     err: Option<String>,
 }
@@ -253,6 +255,13 @@ fn tip_extrema(h: &History, t0: f64) -> Vec<(f64, f64, bool)> {
     History::extrema(&h.t, &h.dz, t0, delta)
 }
 
+/// A zero crossing's speed as the report words it.
+fn crossing(u: Option<f64>) -> String {
+    u.map_or("not bracketed by these speeds".into(), |u| {
+        format!("{u:.2} m/s")
+    })
+}
+
 /// The items joined by commas, or `empty` when there are none.
 fn joined(items: &[String], empty: &str) -> String {
     if items.is_empty() {
@@ -260,12 +269,6 @@ fn joined(items: &[String], empty: &str) -> String {
     } else {
         items.join(", ")
     }
-}
-
-/// Frequency of an oscillation from its extrema: half a period between neighbours.
-fn tip_frequency(ex: &[(f64, f64, bool)]) -> Option<f64> {
-    let (first, last) = (ex.first()?, ex.last()?);
-    (ex.len() >= 2 && last.0 > first.0).then(|| (ex.len() - 1) as f64 / (2.0 * (last.0 - first.0)))
 }
 
 /// Pair two runs' extrema in order, peak with peak and trough with trough, while they are within
@@ -310,9 +313,12 @@ pub fn write(
                 Err(e) if o.error.is_none() => (vec![], Some(format!("{e:#}"))),
                 Err(_) => (vec![], None),
             };
+            let t0 = o.run.perturbation_start.unwrap_or(s.identify.start);
+            let tip = hist.as_ref().map_or(vec![], |h| tip_extrema(h, t0));
             RunData {
                 o,
                 hist,
+                tip,
                 modes,
                 err: o.error.clone().or(herr).or(merr),
             }
@@ -524,9 +530,7 @@ pub fn write(
                 "- RPM {rpm}, **{}**: {} → flutter speed {}",
                 m.name,
                 list.join(", "),
-                f.map_or("not bracketed by these speeds".into(), |u| format!(
-                    "{u:.2} m/s"
-                ))
+                crossing(f)
             )?;
             flutter.insert((rpm.clone(), m.name.clone()), f);
         }
@@ -542,9 +546,7 @@ pub fn write(
                 .iter()
                 .filter_map(|c| {
                     let d = get(&c.name, &m.name)?;
-                    let t0 = d.o.run.perturbation_start.unwrap_or(s.identify.start);
-                    let ex = tip_extrema(d.hist.as_ref()?, t0);
-                    let tip_f = tip_frequency(&ex)?;
+                    let tip_f = history::frequency(&d.tip)?;
                     let mode = d
                         .modes
                         .iter()
@@ -578,9 +580,7 @@ pub fn write(
                 } else {
                     format!(" (not identified at {})", missing.join(", "))
                 },
-                flutter_speed(&zs).map_or("not bracketed by these speeds".into(), |u| format!(
-                    "{u:.2} m/s"
-                ))
+                crossing(flutter_speed(&zs))
             )?;
         }
     }
@@ -595,13 +595,12 @@ pub fn write(
                 .iter()
                 .filter_map(|c| {
                     let d = get(&c.name, &m.name)?;
-                    let h = d.hist.as_ref()?;
-                    let ex = tip_extrema(h, d.o.run.perturbation_start.unwrap_or(s.identify.start));
-                    let Some((f, z)) = history::decay(&ex) else {
-                        short.push(format!("{} ({} extrema)", d.o.run.name, ex.len()));
+                    d.hist.as_ref()?;
+                    let Some((f, z)) = history::decay(&d.tip) else {
+                        short.push(format!("{} ({} extrema)", d.o.run.name, d.tip.len()));
                         return None;
                     };
-                    Some((c.speed, f, z, ex.len()))
+                    Some((c.speed, f, z, d.tip.len()))
                 })
                 .collect();
             if pts.is_empty() {
@@ -617,9 +616,7 @@ pub fn write(
                 "- RPM {rpm}, **{}**: {} → zero crossing {}",
                 m.name,
                 list.join(", "),
-                flutter_speed(&zs).map_or("not bracketed by these speeds".into(), |u| format!(
-                    "{u:.2} m/s"
-                ))
+                crossing(flutter_speed(&zs))
             )?;
         }
     }
@@ -688,9 +685,9 @@ pub fn write(
             let (Some(a), Some(b)) = (get(&c.name, &reference), get(&c.name, &full)) else {
                 continue;
             };
-            let (Some(ha), Some(hb)) = (&a.hist, &b.hist) else {
+            if a.hist.is_none() || b.hist.is_none() {
                 continue;
-            };
+            }
             // Pair the extrema of tip Δz after the perturbation in order (peak with peak,
             // trough with trough): the lag at each is the time between them ([`tip_extrema`]);
             // pairs stop at the first that are more than a quarter period of the reference's
@@ -702,11 +699,7 @@ pub fn write(
                 .map(|m| m.frequency_hz)
                 .filter(|f| *f > 0.0)
                 .min_by(|x, y| x.total_cmp(y));
-            let lags = extremum_lags(
-                &tip_extrema(ha, t0),
-                &tip_extrema(hb, t0),
-                f.map_or(0.25, |f| 0.25 / f),
-            );
+            let lags = extremum_lags(&a.tip, &b.tip, f.map_or(0.25, |f| 0.25 / f));
             let shown: Vec<String> = lags
                 .iter()
                 .map(|(t, lag, peak)| {
@@ -721,7 +714,7 @@ pub fn write(
                 r,
                 "- {}: lag of `{full}` behind `{reference}` at the extrema of tip Δz after the perturbation at {t0} s: {}.",
                 c.name,
-                if shown.is_empty() { "no extrema paired".to_string() } else { shown.join(", ") }
+                joined(&shown, "no extrema paired")
             )?;
         }
     }
