@@ -303,12 +303,6 @@ mod tests {
         assert!(twist_deg(q0, q0).abs() < 1e-12);
     }
 
-    /// Extrema of a damped sine: e^{−σs}·sin(ω s) with s = t − τ has its extrema where
-    /// tan(ω s) = ω/σ, i.e. at ω s = atan(ω/σ) + kπ; a lag τ of the whole signal moves every
-    /// extremum by exactly τ. With a 100 Hz ripple of 0.5 % of the first peak added (blade
-    /// passage) and a hysteresis of 5 % of it, no extra extrema may appear, each is found within
-    /// 2 ms of the exact time, and the lag of 30 ms within 1 ms.
-    #[test]
     /// Decay of c + e^{−σt}·sin(ωt): exact half-cycle ratio e^{−σπ/ω}, so ζ = σ/√(σ² + ω²)
     /// and f = ω/2π; found from the sampled extrema (dt = 2 ms) within 1e-3 in ζ and 0.2 % in
     /// f, for a decaying and a growing oscillation.
@@ -334,6 +328,12 @@ mod tests {
         assert!(decay(&[(0.0, 1.0, true), (0.5, -1.0, false)]).is_none());
     }
 
+    /// Extrema of a damped sine: e^{−σs}·sin(ω s) with s = t − τ has its extrema where
+    /// tan(ω s) = ω/σ, i.e. at ω s = atan(ω/σ) + kπ; a lag τ of the whole signal moves every
+    /// extremum by exactly τ. With a 100 Hz ripple of 0.5 % of the first peak added (blade
+    /// passage) and a hysteresis of 5 % of it, no extra extrema may appear, each is found within
+    /// 2 ms of the exact time, and the lag of 30 ms within 1 ms.
+    #[test]
     fn extrema_recover_the_lag_of_a_shifted_damped_sine() {
         let (w, sigma, dt) = (2.0 * std::f64::consts::PI * 0.85, 0.5, 0.002);
         let sig = |t: f64, tau: f64| {
