@@ -805,12 +805,19 @@ impl Run<'_> {
         req: v1::StepRequest,
     ) -> Result<v1::Exchange> {
         let timeout = self.step_timeout;
+        let context = || format!("{} (t = {} s)", what(verb, req.step), req.t);
+        let pending = self
+            .node(role)?
+            .remote
+            .send(verb, &req, timeout)
+            .with_context(context)?;
+        // Recorded while the node works (it is in the recording even if no reply comes).
         self.record(role, verb, Direction::Request, req.t, &req)?;
         let reply: v1::StepReply = self
             .node(role)?
             .remote
-            .call(verb, &req, timeout)
-            .with_context(|| format!("{} (t = {} s)", what(verb, req.step), req.t))?;
+            .wait(pending)
+            .with_context(context)?;
         self.accept(role, verb, &req, reply)
     }
 
@@ -895,8 +902,8 @@ impl Run<'_> {
         let timeout = self.step_timeout;
         let mut pending = Vec::new();
         for (role, req) in requests {
-            self.record(role, Verb::Step, Direction::Request, req.t, &req)?;
             let p = self.node(role)?.remote.send(Verb::Step, &req, timeout)?;
+            self.record(role, Verb::Step, Direction::Request, req.t, &req)?;
             pending.push((role, req, p));
         }
         for (role, req, p) in pending {

@@ -8,6 +8,7 @@ use std::collections::HashMap;
 use std::process::Child;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use zenoh::qos::CongestionControl;
 use zenoh::query::{ConsolidationMode, QueryTarget};
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
@@ -100,8 +101,14 @@ pub struct RemoteNode {
     liveliness: Liveliness,
     /// The process, when the coordinator spawned it.
     pub child: Option<Child>,
-    /// A declared querier for the step verb (the hot path), with its timeout.
-    step_querier: Option<(Duration, zenoh::query::Querier<'static>)>,
+    /// The step publications (the hot path), declared at the first step.
+    steps: Option<StepChannel>,
+}
+
+/// The coordinator's end of a node's step publications: requests out, replies in.
+struct StepChannel {
+    requests: zenoh::pubsub::Publisher<'static>,
+    replies: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
 }
 
 /// How often a pending query checks the node's liveliness and process.
@@ -120,7 +127,7 @@ impl RemoteNode {
             session,
             liveliness,
             child: None,
-            step_querier: None,
+            steps: None,
         }
     }
 
@@ -182,56 +189,130 @@ impl RemoteNode {
         req: &impl Message,
         timeout: Duration,
     ) -> Result<Pending, NodeError> {
+        if verb == Verb::Step {
+            let steps = self.step_channel(timeout)?;
+            steps
+                .requests
+                .put(req.encode_to_vec())
+                .wait()
+                .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+            return Ok(Pending {
+                verb,
+                replies: Replies::Step,
+                timeout,
+                started: Instant::now(),
+            });
+        }
         let key = keys::node_verb(&self.run, &self.role, verb);
-        let replies = if verb == Verb::Step {
-            // Steps go through a declared querier: its routing is resolved once.
-            if self
-                .step_querier
-                .as_ref()
-                .is_none_or(|(t, _)| *t != timeout)
-            {
-                let q = self
-                    .session
-                    .declare_querier(key)
-                    .target(QueryTarget::All)
-                    .consolidation(ConsolidationMode::None)
-                    .timeout(timeout)
-                    .wait()
-                    .map_err(|e| NodeError::Zenoh(e.to_string()))?;
-                self.step_querier = Some((timeout, q));
-            }
-            let (_, q) = self.step_querier.as_ref().expect("declared above");
-            q.get()
-                .payload(req.encode_to_vec())
-                .wait()
-                .map_err(|e| NodeError::Zenoh(e.to_string()))?
-        } else {
-            self.session
-                .get(&key)
-                .payload(req.encode_to_vec())
-                .target(QueryTarget::All)
-                .consolidation(ConsolidationMode::None)
-                .timeout(timeout)
-                .wait()
-                .map_err(|e| NodeError::Zenoh(e.to_string()))?
-        };
+        let replies = self
+            .session
+            .get(&key)
+            .payload(req.encode_to_vec())
+            .target(QueryTarget::All)
+            .consolidation(ConsolidationMode::None)
+            .timeout(timeout)
+            .wait()
+            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
         Ok(Pending {
             verb,
-            replies,
+            replies: Replies::Query(replies),
             timeout,
             started: Instant::now(),
         })
     }
 
+    /// The step publications, declared on first use: the reply subscriber before the first
+    /// request, and the request publisher only once it reaches the node's subscriber (else a
+    /// publication would be dropped unheard), waiting for that at most `timeout`.
+    fn step_channel(&mut self, timeout: Duration) -> Result<&StepChannel, NodeError> {
+        if self.steps.is_none() {
+            let zerr = |e: zenoh::Error| NodeError::Zenoh(e.to_string());
+            let replies = self
+                .session
+                .declare_subscriber(keys::step_reply(&self.run, &self.role))
+                .wait()
+                .map_err(zerr)?;
+            let requests = self
+                .session
+                .declare_publisher(keys::step_request(&self.run, &self.role))
+                .congestion_control(CongestionControl::Block)
+                .express(true)
+                .wait()
+                .map_err(zerr)?;
+            let start = Instant::now();
+            while !requests.matching_status().wait().map_err(zerr)?.matching() {
+                self.check_process("step")?;
+                if start.elapsed() > timeout {
+                    return Err(NodeError::Refused {
+                        role: self.role.clone(),
+                        verb: "step".into(),
+                        message: format!(
+                            "nothing subscribes to {} (is the node's step subscriber declared?)",
+                            keys::step_request(&self.run, &self.role)
+                        ),
+                    });
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            self.steps = Some(StepChannel { requests, replies });
+        }
+        Ok(self.steps.as_ref().expect("declared above"))
+    }
+
+    /// Wait for a step request's reply: spin, then block in `POLL` slices, checking the node.
+    fn wait_step<Rep: Message + Default>(&mut self, pending: Pending) -> Result<Rep, NodeError> {
+        let spin_until = Instant::now() + SPIN;
+        loop {
+            let replies = &self.steps.as_ref().expect("a step was sent").replies;
+            let next = if Instant::now() < spin_until {
+                match replies.try_recv() {
+                    Ok(None) => {
+                        std::hint::spin_loop();
+                        continue;
+                    }
+                    r => r,
+                }
+            } else {
+                replies.recv_timeout(POLL)
+            };
+            match next {
+                Ok(Some(sample)) => {
+                    return Rep::decode(sample.payload().to_bytes().as_ref()).map_err(|e| {
+                        NodeError::Garbled {
+                            role: self.role.clone(),
+                            verb: "step".into(),
+                            detail: e.to_string(),
+                        }
+                    })
+                }
+                Ok(None) => {
+                    self.check_process("step")?;
+                    if pending.started.elapsed() >= pending.timeout {
+                        return Err(NodeError::Timeout {
+                            role: self.role.clone(),
+                            verb: "step".into(),
+                            timeout_s: pending.timeout.as_secs_f64(),
+                        });
+                    }
+                }
+                Err(e) => return Err(NodeError::Zenoh(format!("step replies: {e}"))),
+            }
+        }
+    }
+
     /// Wait for a started query's reply.
     pub fn wait<Rep: Message + Default>(&mut self, pending: Pending) -> Result<Rep, NodeError> {
+        let replies = match &pending.replies {
+            Replies::Step => return self.wait_step(pending),
+            Replies::Query(r) => r,
+        };
         let verb_name = pending.verb.as_str();
         // Spin briefly before blocking: on virtual machines an idle vCPU halts, and waking it
         // for the reply costs more than a quick node takes to answer (see `SPIN`).
         let spin_until = Instant::now() + SPIN;
         let mut first = None;
         while Instant::now() < spin_until {
-            match pending.replies.try_recv() {
+            match replies.try_recv() {
                 Ok(Some(r)) => {
                     first = Some(Ok(Some(r)));
                     break;
@@ -246,7 +327,7 @@ impl RemoteNode {
         loop {
             let next = match first.take() {
                 Some(r) => r,
-                None => pending.replies.recv_timeout(POLL),
+                None => replies.recv_timeout(POLL),
             };
             match next {
                 Ok(Some(reply)) => {
@@ -326,12 +407,19 @@ impl RemoteNode {
     }
 }
 
-/// A query in flight.
+/// A request in flight.
 pub struct Pending {
     verb: Verb,
-    replies: zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>,
+    replies: Replies,
     timeout: Duration,
     started: Instant,
+}
+
+/// Where a request's reply comes from.
+enum Replies {
+    Query(zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>),
+    /// The node's step-reply subscriber (one reply per request, in order).
+    Step,
 }
 
 /// Reply status as an enum (unknown values read as ERROR).

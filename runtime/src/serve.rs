@@ -9,9 +9,12 @@ use schemas::component::{first_non_finite, Component, ComponentError, ComponentF
 use schemas::keys::{self, Verb};
 use schemas::v1;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::RecvTimeoutError;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use zenoh::qos::CongestionControl;
 use zenoh::query::Query;
+use zenoh::sample::Sample;
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
@@ -47,10 +50,29 @@ pub fn serve(args: &ServeArgs, factory: &dyn ComponentFactory) -> Result<()> {
         .wait()
         .map_err(|e| anyhow::anyhow!("watching the coordinator: {e}"))?;
 
-    let queryable = session
+    // Queries (every verb) and step publications arrive through one channel, in order.
+    let (tx, incoming) = std::sync::mpsc::channel::<Incoming>();
+    let tx_query = tx.clone();
+    let _queryable = session
         .declare_queryable(format!("slipstream/{run}/node/{role}/*"))
+        .callback(move |q| {
+            let _ = tx_query.send(Incoming::Query(q));
+        })
         .wait()
         .map_err(|e| anyhow::anyhow!("declaring the {role} queryable: {e}"))?;
+    let _steps = session
+        .declare_subscriber(keys::step_request(run, role))
+        .callback(move |s| {
+            let _ = tx.send(Incoming::Step(s));
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("subscribing to the {role} step requests: {e}"))?;
+    let step_replies = session
+        .declare_publisher(keys::step_reply(run, role))
+        .congestion_control(CongestionControl::Block)
+        .express(true)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the {role} step-reply publisher: {e}"))?;
     let _token = session
         .liveliness()
         .declare_token(keys::alive(run, role))
@@ -68,10 +90,20 @@ pub fn serve(args: &ServeArgs, factory: &dyn ComponentFactory) -> Result<()> {
         if coordinator_gone.load(Ordering::SeqCst) {
             anyhow::bail!("the coordinator of run {run} disappeared; stopping the {role} node");
         }
-        let query = match queryable.recv_timeout(Duration::from_millis(100)) {
-            Ok(Some(q)) => q,
-            Ok(None) => continue,
-            Err(e) => anyhow::bail!("the {role} queryable closed: {e}"),
+        let query = match incoming.recv_timeout(Duration::from_millis(100)) {
+            Ok(Incoming::Query(q)) => q,
+            Ok(Incoming::Step(sample)) => {
+                let (bytes, _) = node.handle(Verb::Step, &sample.payload().to_bytes());
+                step_replies
+                    .put(bytes)
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("publishing a step reply: {e}"))?;
+                continue;
+            }
+            Err(RecvTimeoutError::Timeout) => continue,
+            Err(RecvTimeoutError::Disconnected) => {
+                anyhow::bail!("the {role} queryable closed")
+            }
         };
         let verb = query
             .key_expr()
@@ -104,6 +136,12 @@ pub fn serve(args: &ServeArgs, factory: &dyn ComponentFactory) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("closing the session: {e}"))
         .context("terminating")?;
     Ok(())
+}
+
+/// What reaches the node: a query (any verb) or a step request publication.
+enum Incoming {
+    Query(Query),
+    Step(Sample),
 }
 
 fn reply_err(query: &Query, msg: &str) {

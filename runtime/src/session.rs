@@ -67,6 +67,10 @@ pub fn open(endpoints: &Endpoints, config_file: Option<&Path>) -> Result<Session
     set(&mut config, "connect/timeout_ms", "-1".into())?;
     set(&mut config, "connect/exit_on_failure", "false".into())?;
     set(&mut config, "listen/exit_on_failure", "true".into())?;
+    // Not `transport/unicast/lowlatency`: it writes from the caller's thread (measured 0.78 of
+    // the normal transport's coupling step with the step publications), but it reads a message
+    // into one batch buffer (64 KiB at most) and closes the link on a larger one, and particle
+    // fields and beam states are megabytes (tests/tests/protocol.rs).
     zenoh::open(config)
         .wait()
         .map_err(|e| anyhow::anyhow!("opening the zenoh session: {e}"))

@@ -22,6 +22,18 @@ pub fn node_verb(run: &str, role: &str, verb: Verb) -> String {
     format!("slipstream/{run}/node/{role}/{}", verb.as_str())
 }
 
+/// Step requests to a node, published by the coordinator. Steps, the hot path, travel as a
+/// pair of publications rather than a query: a query costs a reply plus a final message and a
+/// timeout task per call (benches/coupling.rs: the coupled step 1.3–1.4 times as long).
+pub fn step_request(run: &str, role: &str) -> String {
+    format!("slipstream/{run}/node/{role}/step/request")
+}
+
+/// A node's step replies, published by the node, one per request, in order.
+pub fn step_reply(run: &str, role: &str) -> String {
+    format!("slipstream/{run}/node/{role}/step/reply")
+}
+
 /// The verbs a node answers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Verb {
