@@ -99,6 +99,124 @@ pub(crate) fn fma<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
     }
 }
 
+/// The floating-point type a vectorised sum runs in: f64 everywhere, f32 for the tree's near
+/// field (positions relative to the leaf's centre, see [`p2p_leaf_f32`]). The f64 path is the
+/// same operations as written for f64 alone.
+pub(crate) trait Real:
+    Copy
+    + PartialOrd
+    + Default
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+    + std::iter::Sum
+{
+    /// A constant (or an f64 value) in this type.
+    fn c(v: f64) -> Self;
+    fn to_f64(self) -> f64;
+    fn sqrt(self) -> Self;
+    fn min(self, o: Self) -> Self;
+    fn clamp(self, lo: Self, hi: Self) -> Self;
+    /// a·b + c, fused when `F`.
+    fn fma<const F: bool>(a: Self, b: Self, c: Self) -> Self;
+    /// exp(x) for x ≤ 0, branch-free.
+    fn exp_neg<const F: bool>(x: Self) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn c(v: f64) -> f64 {
+        v
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn min(self, o: f64) -> f64 {
+        f64::min(self, o)
+    }
+    #[inline(always)]
+    fn clamp(self, lo: f64, hi: f64) -> f64 {
+        f64::clamp(self, lo, hi)
+    }
+    #[inline(always)]
+    fn fma<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
+        fma::<F>(a, b, c)
+    }
+    #[inline(always)]
+    fn exp_neg<const F: bool>(x: f64) -> f64 {
+        exp_neg::<F>(x)
+    }
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn c(v: f64) -> f32 {
+        v as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f32 {
+        f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn min(self, o: f32) -> f32 {
+        if o < self {
+            o
+        } else {
+            self
+        }
+    }
+    #[inline(always)]
+    fn clamp(self, lo: f32, hi: f32) -> f32 {
+        let a = if self < lo { lo } else { self };
+        if a > hi {
+            hi
+        } else {
+            a
+        }
+    }
+    #[inline(always)]
+    fn fma<const F: bool>(a: f32, b: f32, c: f32) -> f32 {
+        if F {
+            a.mul_add(b, c)
+        } else {
+            a * b + c
+        }
+    }
+    /// x = n·ln2 + r, |r| ≤ ln2/2, e^r by its Taylor polynomial of degree 8 (truncation
+    /// < 3e-10, below f32's rounding), 2ⁿ from the exponent bits; x clamped at −87 (2⁻¹²⁶).
+    #[inline(always)]
+    fn exp_neg<const F: bool>(x: f32) -> f32 {
+        const MAGIC: f32 = 12_582_912.0; // 1.5·2²³
+        const LN2_HI: f32 = 0.693_145_75;
+        const LN2_LO: f32 = 1.428_606_8e-6;
+        let x = if x < -87.0 { -87.0 } else { x };
+        let k = x * std::f32::consts::LOG2_E + MAGIC;
+        let n = k - MAGIC;
+        let r = Self::fma::<F>(-n, LN2_LO, Self::fma::<F>(-n, LN2_HI, x));
+        let mut p = INV_FACT[8] as f32;
+        let mut j = 8;
+        while j >= 1 {
+            p = Self::fma::<F>(p, r, INV_FACT[j - 1] as f32);
+            j -= 1;
+        }
+        let ni = (k.to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32);
+        let scale = f32::from_bits(((ni + 127) as u32) << 23);
+        p * scale
+    }
+}
+
 /// 1/k! for k = 0…12.
 const INV_FACT: [f64; 13] = inv_fact();
 
@@ -140,20 +258,20 @@ fn exp_neg<const F: bool>(x: f64) -> f64 {
 
 /// X(ρ) = exp(ρ²/2)·erfc(ρ/√2) for ρ ∈ [½, 8.5] (Clenshaw sum of the Chebyshev fit).
 #[inline(always)]
-fn erfcx_scaled<const F: bool>(rho: f64) -> f64 {
-    let s = (rho - 4.0) / (rho + 4.0);
-    let t = (2.0 * s - (S_LO + S_HI)) * (1.0 / (S_HI - S_LO));
-    let t2 = 2.0 * t;
-    let mut b1 = 0.0;
-    let mut b2 = 0.0;
+fn erfcx_scaled<R: Real, const F: bool>(rho: R) -> R {
+    let s = (rho - R::c(4.0)) / (rho + R::c(4.0));
+    let t = (R::c(2.0) * s - R::c(S_LO + S_HI)) * R::c(1.0 / (S_HI - S_LO));
+    let t2 = R::c(2.0) * t;
+    let mut b1 = R::c(0.0);
+    let mut b2 = R::c(0.0);
     let mut k = X_CHEB.len() - 1;
     while k >= 1 {
-        let b0 = fma::<F>(t2, b1, X_CHEB[k] - b2);
+        let b0 = R::fma::<F>(t2, b1, R::c(X_CHEB[k]) - b2);
         b2 = b1;
         b1 = b0;
         k -= 1;
     }
-    fma::<F>(t, b1, X_CHEB[0] - b2)
+    R::fma::<F>(t, b1, R::c(X_CHEB[0]) - b2)
 }
 
 /// The kernel factors of one interaction from r² and 1/σ: (g, g′/r) with g = q/(4π r³), so that
@@ -161,46 +279,65 @@ fn erfcx_scaled<const F: bool>(rho: f64) -> f64 {
 /// `near` = some lane of the block is within 8.5σ, `series` = some lane within σ/2: the
 /// branches are taken per block, the lanes blend by selection.
 #[inline(always)]
-fn factors<const F: bool>(r2: f64, is: f64, near: bool, series: bool) -> (f64, f64) {
+fn factors<R: Real, const F: bool>(r2: R, is: R, near: bool, series: bool) -> (R, R) {
+    match (near, series) {
+        (false, _) => factors_in::<R, F, false, false>(r2, is),
+        (true, false) => factors_in::<R, F, true, false>(r2, is),
+        (true, true) => factors_in::<R, F, true, true>(r2, is),
+    }
+}
+
+/// [`factors`] with the block's branches fixed at compile time, so that a loop over lanes has
+/// no control flow and compiles to vector instructions.
+#[inline(always)]
+fn factors_in<R: Real, const F: bool, const NEAR: bool, const SERIES: bool>(
+    r2: R,
+    is: R,
+) -> (R, R) {
+    let (near, series) = (NEAR, SERIES);
     let r = r2.sqrt();
-    let inv_r = 1.0 / r;
+    let inv_r = R::c(1.0) / r;
     let inv_r2 = inv_r * inv_r;
     let inv_r3 = inv_r * inv_r2;
     if !near {
-        let g = INV_4PI * inv_r3;
-        return (g, -3.0 * g * inv_r2);
+        let g = R::c(INV_4PI) * inv_r3;
+        return (g, R::c(-3.0) * g * inv_r2);
     }
     let is2 = is * is;
     let rho2 = r2 * is2;
     let rho = r * is;
-    let z = 0.5 * rho2;
-    let e = exp_neg::<F>(-z);
+    let z = R::c(0.5) * rho2;
+    let e = R::exp_neg::<F>(-z);
     let is3 = is2 * is;
     // ρ ≥ ½: 1 − q = e·(X + √(2/π)ρ).
-    let xr = erfcx_scaled::<F>(rho.clamp(RHO_SERIES, RHO_FAR));
-    let tail = e * fma::<F>(FRAC_SQRT_2_PI, rho, xr);
-    let far = rho2 > RHO_FAR * RHO_FAR;
-    let q = if far { 1.0 } else { 1.0 - tail };
-    let ef = if far { 0.0 } else { e };
-    let mut g = INV_4PI * q * inv_r3;
-    let mut gp = INV_4PI * inv_r2 * (FRAC_SQRT_2_PI * ef * is3 - 3.0 * q * inv_r3);
+    let xr = erfcx_scaled::<R, F>(rho.clamp(R::c(RHO_SERIES), R::c(RHO_FAR)));
+    let tail = e * R::fma::<F>(R::c(FRAC_SQRT_2_PI), rho, xr);
+    let far = rho2 > R::c(RHO_FAR * RHO_FAR);
+    let q = if far { R::c(1.0) } else { R::c(1.0) - tail };
+    let ef = if far { R::c(0.0) } else { e };
+    let mut g = R::c(INV_4PI) * q * inv_r3;
+    let mut gp =
+        R::c(INV_4PI) * inv_r2 * (R::c(FRAC_SQRT_2_PI) * ef * is3 - R::c(3.0) * q * inv_r3);
     if series {
-        let mut s = SERIES_A[N_SERIES - 1];
-        let mut d = SERIES_B[N_SERIES - 1];
+        let mut s = R::c(SERIES_A[N_SERIES - 1]);
+        let mut d = R::c(SERIES_B[N_SERIES - 1]);
         let mut k = N_SERIES - 1;
         while k >= 1 {
-            s = fma::<F>(s, z, SERIES_A[k - 1]);
-            d = fma::<F>(d, z, SERIES_B[k - 1]);
+            s = R::fma::<F>(s, z, R::c(SERIES_A[k - 1]));
+            d = R::fma::<F>(d, z, R::c(SERIES_B[k - 1]));
             k -= 1;
         }
-        let small = rho2 < RHO_SERIES * RHO_SERIES;
-        let gs = INV_4PI * is3 * e * s;
-        let gps = INV_4PI * is3 * is2 * e * d;
+        let small = rho2 < R::c(RHO_SERIES * RHO_SERIES);
+        let gs = R::c(INV_4PI) * is3 * e * s;
+        let gps = R::c(INV_4PI) * is3 * is2 * e * d;
         g = if small { gs } else { g };
         gp = if small { gps } else { gp };
     }
-    let zero = r2 == 0.0;
-    (if zero { 0.0 } else { g }, if zero { 0.0 } else { gp })
+    let zero = r2 == R::c(0.0);
+    (
+        if zero { R::c(0.0) } else { g },
+        if zero { R::c(0.0) } else { gp },
+    )
 }
 
 /// The Gaussian's q(ρ) = erf(ρ/√2) − √(2/π)·ρ·e^(−ρ²/2) and q′(ρ) = √(2/π)·ρ²·e^(−ρ²/2).
@@ -216,7 +353,7 @@ pub fn q_gaussian(rho: f64) -> (f64, f64) {
         let s = SERIES_A.iter().rev().fold(0.0, |acc, c| acc * z + c);
         (rho2 * rho * e * s, dq)
     } else {
-        let xr = erfcx_scaled::<false>(rho);
+        let xr = erfcx_scaled::<f64, false>(rho);
         (1.0 - e * (xr + FRAC_SQRT_2_PI * rho), dq)
     }
 }
@@ -240,7 +377,7 @@ pub fn particle_induced(
     let is = 1.0 / sigma;
     let near = r2 * is * is <= RHO_FAR * RHO_FAR;
     let series = r2 * is * is < RHO_SERIES * RHO_SERIES;
-    let (g, gp_over_r) = factors::<false>(r2, is, near, series);
+    let (g, gp_over_r) = factors::<f64, false>(r2, is, near, series);
     let axr = [
         alpha[1] * r[2] - alpha[2] * r[1],
         alpha[2] * r[0] - alpha[0] * r[2],
@@ -285,16 +422,19 @@ pub fn particle_velocity(
 
 /// Sources in structure-of-arrays form with 1/σ, for the vectorised sums.
 #[derive(Debug, Clone, Default)]
-pub struct SoaSources {
-    pub x: Vec<f64>,
-    pub y: Vec<f64>,
-    pub z: Vec<f64>,
-    pub ax: Vec<f64>,
-    pub ay: Vec<f64>,
-    pub az: Vec<f64>,
+pub struct Soa<R> {
+    pub x: Vec<R>,
+    pub y: Vec<R>,
+    pub z: Vec<R>,
+    pub ax: Vec<R>,
+    pub ay: Vec<R>,
+    pub az: Vec<R>,
     /// 1/σ.
-    pub is: Vec<f64>,
+    pub is: Vec<R>,
 }
+
+/// The sources in double precision, absolute positions.
+pub type SoaSources = Soa<f64>;
 
 impl SoaSources {
     pub fn new(src: super::Sources<'_>) -> SoaSources {
@@ -366,74 +506,103 @@ impl SoaSources {
 }
 
 /// One block of `LANES` sources: positions, strengths, 1/σ.
-struct Block {
-    x: [f64; LANES],
-    y: [f64; LANES],
-    z: [f64; LANES],
-    ax: [f64; LANES],
-    ay: [f64; LANES],
-    az: [f64; LANES],
-    is: [f64; LANES],
+struct Block<R> {
+    x: [R; LANES],
+    y: [R; LANES],
+    z: [R; LANES],
+    ax: [R; LANES],
+    ay: [R; LANES],
+    az: [R; LANES],
+    is: [R; LANES],
 }
 
 /// Lane accumulators of u (3) and ∇u (9).
-type Acc = [[f64; LANES]; 12];
+type Acc<R> = [[R; LANES]; 12];
 
 #[inline(always)]
-fn block_sum<const F: bool>(t: &[f64; 3], b: &Block, acc: &mut Acc) {
-    let mut dx = [0.0; LANES];
-    let mut dy = [0.0; LANES];
-    let mut dz = [0.0; LANES];
-    let mut r2 = [0.0; LANES];
-    let mut rho2_min = f64::INFINITY;
+fn block_sum<R: Real, const F: bool>(t: &[R; 3], b: &Block<R>, acc: &mut Acc<R>) {
+    let mut dx = [R::c(0.0); LANES];
+    let mut dy = [R::c(0.0); LANES];
+    let mut dz = [R::c(0.0); LANES];
+    let mut r2 = [R::c(0.0); LANES];
+    let mut rho2_min = R::c(f64::INFINITY);
     for l in 0..LANES {
         dx[l] = t[0] - b.x[l];
         dy[l] = t[1] - b.y[l];
         dz[l] = t[2] - b.z[l];
-        r2[l] = fma::<F>(dx[l], dx[l], fma::<F>(dy[l], dy[l], dz[l] * dz[l]));
+        r2[l] = R::fma::<F>(dx[l], dx[l], R::fma::<F>(dy[l], dy[l], dz[l] * dz[l]));
         rho2_min = rho2_min.min(r2[l] * b.is[l] * b.is[l]);
     }
-    let near = rho2_min <= RHO_FAR * RHO_FAR;
-    let series = rho2_min < RHO_SERIES * RHO_SERIES;
+    let near = rho2_min <= R::c(RHO_FAR * RHO_FAR);
+    let series = rho2_min < R::c(RHO_SERIES * RHO_SERIES);
+    // The kernel factors lane by lane, one branch-free loop per case of the block (kept in
+    // two rows, not pairs, so that the lanes stay in vector registers).
+    let mut g = [R::c(0.0); LANES];
+    let mut gp = [R::c(0.0); LANES];
+    match (near, series) {
+        (false, _) => {
+            for l in 0..LANES {
+                (g[l], gp[l]) = factors_in::<R, F, false, false>(r2[l], b.is[l]);
+            }
+        }
+        (true, false) => {
+            for l in 0..LANES {
+                (g[l], gp[l]) = factors_in::<R, F, true, false>(r2[l], b.is[l]);
+            }
+        }
+        (true, true) => {
+            for l in 0..LANES {
+                (g[l], gp[l]) = factors_in::<R, F, true, true>(r2[l], b.is[l]);
+            }
+        }
+    }
     for l in 0..LANES {
-        let (g, gp) = factors::<F>(r2[l], b.is[l], near, series);
+        let (g, gp) = (g[l], gp[l]);
         let (ax, ay, az) = (b.ax[l], b.ay[l], b.az[l]);
         let (rx, ry, rz) = (dx[l], dy[l], dz[l]);
         let c0 = ay * rz - az * ry;
         let c1 = az * rx - ax * rz;
         let c2 = ax * ry - ay * rx;
-        acc[0][l] = fma::<F>(g, c0, acc[0][l]);
-        acc[1][l] = fma::<F>(g, c1, acc[1][l]);
-        acc[2][l] = fma::<F>(g, c2, acc[2][l]);
+        acc[0][l] = R::fma::<F>(g, c0, acc[0][l]);
+        acc[1][l] = R::fma::<F>(g, c1, acc[1][l]);
+        acc[2][l] = R::fma::<F>(g, c2, acc[2][l]);
         let (p0, p1, p2) = (gp * c0, gp * c1, gp * c2);
-        acc[3][l] = fma::<F>(p0, rx, acc[3][l]);
-        acc[4][l] = fma::<F>(p0, ry, fma::<F>(-g, az, acc[4][l]));
-        acc[5][l] = fma::<F>(p0, rz, fma::<F>(g, ay, acc[5][l]));
-        acc[6][l] = fma::<F>(p1, rx, fma::<F>(g, az, acc[6][l]));
-        acc[7][l] = fma::<F>(p1, ry, acc[7][l]);
-        acc[8][l] = fma::<F>(p1, rz, fma::<F>(-g, ax, acc[8][l]));
-        acc[9][l] = fma::<F>(p2, rx, fma::<F>(-g, ay, acc[9][l]));
-        acc[10][l] = fma::<F>(p2, ry, fma::<F>(g, ax, acc[10][l]));
-        acc[11][l] = fma::<F>(p2, rz, acc[11][l]);
+        acc[3][l] = R::fma::<F>(p0, rx, acc[3][l]);
+        acc[4][l] = R::fma::<F>(p0, ry, R::fma::<F>(-g, az, acc[4][l]));
+        acc[5][l] = R::fma::<F>(p0, rz, R::fma::<F>(g, ay, acc[5][l]));
+        acc[6][l] = R::fma::<F>(p1, rx, R::fma::<F>(g, az, acc[6][l]));
+        acc[7][l] = R::fma::<F>(p1, ry, acc[7][l]);
+        acc[8][l] = R::fma::<F>(p1, rz, R::fma::<F>(-g, ax, acc[8][l]));
+        acc[9][l] = R::fma::<F>(p2, rx, R::fma::<F>(-g, ay, acc[9][l]));
+        acc[10][l] = R::fma::<F>(p2, ry, R::fma::<F>(g, ax, acc[10][l]));
+        acc[11][l] = R::fma::<F>(p2, rz, acc[11][l]);
     }
 }
 
 /// Σ over sources `range` at every target, added to `out` (lanes reduced in a fixed order).
+/// Positions of `s` are relative to `origin` (zero for absolute ones); each target is moved
+/// by −origin in f64 before it is rounded to `R`.
 #[inline(always)]
-fn p2p_gen<const F: bool>(
+fn p2p_gen<R: Real, const F: bool>(
     targets: &[[f64; 3]],
-    s: &SoaSources,
+    origin: &[f64; 3],
+    s: &Soa<R>,
     range: std::ops::Range<usize>,
     out: &mut [super::Induced],
 ) {
     let (a, e) = (range.start, range.end);
     let full = (e - a) / LANES;
     for (t, o) in targets.iter().zip(out.iter_mut()) {
-        let mut acc: Acc = [[0.0; LANES]; 12];
+        let t = [
+            R::c(t[0] - origin[0]),
+            R::c(t[1] - origin[1]),
+            R::c(t[2] - origin[2]),
+        ];
+        let mut acc: Acc<R> = [[R::c(0.0); LANES]; 12];
         for c in 0..full {
             let j = a + c * LANES;
-            let take = |v: &Vec<f64>| -> [f64; LANES] {
-                let mut o = [0.0; LANES];
+            let take = |v: &Vec<R>| -> [R; LANES] {
+                let mut o = [R::c(0.0); LANES];
                 o.copy_from_slice(&v[j..j + LANES]);
                 o
             };
@@ -446,19 +615,19 @@ fn p2p_gen<const F: bool>(
                 az: take(&s.az),
                 is: take(&s.is),
             };
-            block_sum::<F>(t, &b, &mut acc);
+            block_sum::<R, F>(&t, &b, &mut acc);
         }
         let j = a + full * LANES;
         if j < e {
             // The tail, padded with strength-free sources far away.
             let mut b = Block {
-                x: [t[0] + 1e6; LANES],
+                x: [t[0] + R::c(1e6); LANES],
                 y: [t[1]; LANES],
                 z: [t[2]; LANES],
-                ax: [0.0; LANES],
-                ay: [0.0; LANES],
-                az: [0.0; LANES],
-                is: [1.0; LANES],
+                ax: [R::c(0.0); LANES],
+                ay: [R::c(0.0); LANES],
+                az: [R::c(0.0); LANES],
+                is: [R::c(1.0); LANES],
             };
             for l in 0..e - j {
                 b.x[l] = s.x[j + l];
@@ -469,11 +638,11 @@ fn p2p_gen<const F: bool>(
                 b.az[l] = s.az[j + l];
                 b.is[l] = s.is[j + l];
             }
-            block_sum::<F>(t, &b, &mut acc);
+            block_sum::<R, F>(&t, &b, &mut acc);
         }
         let mut sum = [0.0; 12];
         for (k, lanes) in acc.iter().enumerate() {
-            sum[k] = lanes.iter().sum();
+            sum[k] = lanes.iter().copied().sum::<R>().to_f64();
         }
         for i in 0..3 {
             o.u[i] += sum[i];
@@ -486,24 +655,89 @@ fn p2p_gen<const F: bool>(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn p2p_avx512(
+unsafe fn p2p_avx512<R: Real>(
     t: &[[f64; 3]],
-    s: &SoaSources,
+    c: &[f64; 3],
+    s: &Soa<R>,
     r: std::ops::Range<usize>,
     o: &mut [super::Induced],
 ) {
-    p2p_gen::<true>(t, s, r, o)
+    p2p_gen::<R, true>(t, c, s, r, o)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn p2p_avx2(
+unsafe fn p2p_avx2<R: Real>(
     t: &[[f64; 3]],
-    s: &SoaSources,
+    c: &[f64; 3],
+    s: &Soa<R>,
     r: std::ops::Range<usize>,
     o: &mut [super::Induced],
 ) {
-    p2p_gen::<true>(t, s, r, o)
+    p2p_gen::<R, true>(t, c, s, r, o)
+}
+
+/// [`p2p_gen`] compiled for the best instruction set of this CPU, chosen at run time.
+fn p2p_dispatch<R: Real>(
+    targets: &[[f64; 3]],
+    origin: &[f64; 3],
+    s: &Soa<R>,
+    range: std::ops::Range<usize>,
+    out: &mut [super::Induced],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has the features the function is compiled for.
+            return unsafe { p2p_avx512(targets, origin, s, range, out) };
+        }
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            // SAFETY: as above.
+            return unsafe { p2p_avx2(targets, origin, s, range, out) };
+        }
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        // FMA is part of the aarch64 base ISA.
+        return p2p_gen::<R, true>(targets, origin, s, range, out);
+    }
+    #[allow(unreachable_code)]
+    p2p_gen::<R, false>(targets, origin, s, range, out)
+}
+
+/// [`p2p_induced`] in single precision for the sources `range` of `s`, whose positions are
+/// relative to `centre` (a tree leaf's: they and the targets near them are centimetres from
+/// it, so f32 keeps the separations to ~1e-7 relative); the lanes' sums are added in f64.
+/// Twice the lanes per vector instruction of the f64 sum; its error (~1e-6 relative on a leaf's
+/// sum, tested against the f64 sum) is far below the tree's expansion error.
+pub fn p2p_leaf_f32(
+    targets: &[[f64; 3]],
+    centre: &[f64; 3],
+    s: &Soa<f32>,
+    range: std::ops::Range<usize>,
+    out: &mut [super::Induced],
+) {
+    p2p_dispatch(targets, centre, s, range, out)
+}
+
+impl Soa<f32> {
+    /// The sources `range` of `s` in single precision, positions relative to `centre`, appended.
+    pub fn push_relative(
+        &mut self,
+        s: &SoaSources,
+        range: std::ops::Range<usize>,
+        centre: &[f64; 3],
+    ) {
+        for i in range {
+            self.x.push((s.x[i] - centre[0]) as f32);
+            self.y.push((s.y[i] - centre[1]) as f32);
+            self.z.push((s.z[i] - centre[2]) as f32);
+            self.ax.push(s.ax[i] as f32);
+            self.ay.push(s.ay[i] as f32);
+            self.az.push(s.az[i] as f32);
+            self.is.push(s.is[i] as f32);
+        }
+    }
 }
 
 /// The instruction set the vectorised sums run with on this machine.
@@ -533,24 +767,7 @@ pub fn p2p_induced(
     range: std::ops::Range<usize>,
     out: &mut [super::Induced],
 ) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has the features the function is compiled for.
-            return unsafe { p2p_avx512(targets, s, range, out) };
-        }
-        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-            // SAFETY: as above.
-            return unsafe { p2p_avx2(targets, s, range, out) };
-        }
-    }
-    #[cfg(target_arch = "aarch64")]
-    {
-        // FMA is part of the aarch64 base ISA.
-        return p2p_gen::<true>(targets, s, range, out);
-    }
-    #[allow(unreachable_code)]
-    p2p_gen::<false>(targets, s, range, out)
+    p2p_dispatch(targets, &[0.0; 3], s, range, out)
 }
 
 #[cfg(test)]
@@ -673,6 +890,71 @@ mod tests {
                     assert!((o.grad[i][l] - g[i][l]).abs() <= 1e-13 * sg);
                 }
             }
+        }
+    }
+
+    /// The single-precision leaf sum equals the f64 sum to f32 rounding: positions metres from
+    /// the origin but centimetres from the leaf centre, cores 0.0195–0.03 (X-HALE), targets at a
+    /// source (self term), within σ/2 (series), among the sources and beyond 8.5σ, 37 sources
+    /// (a tail block). Bound: 1e-5 of the largest component (f32 ε = 6e-8, a few tens of
+    /// roundings per interaction); the exp of f32 to 1e-6 over [−36, 0] (the near range ρ ≤ 8.5).
+    #[test]
+    fn leaf_f32_sum_matches_f64() {
+        let c = [1.3, -2.1, 0.4];
+        let mut x = Vec::new();
+        let mut a = Vec::new();
+        let mut s = Vec::new();
+        for k in 0..37 {
+            let f = k as f64;
+            x.push([
+                c[0] + 0.03 * (f * 0.9).sin(),
+                c[1] + 0.04 * (f * 0.37).cos(),
+                c[2] + 0.02 * (f * 1.7).sin(),
+            ]);
+            a.push([1e-4 * (0.3 - 0.01 * f), 1e-4 * (f * 0.7).sin(), 2e-5]);
+            s.push(0.0195 + 0.0003 * f);
+        }
+        let src = super::super::Sources {
+            x: &x,
+            alpha: &a,
+            sigma: &s,
+        };
+        let soa = SoaSources::new(src);
+        let mut soa32 = Soa::<f32>::default();
+        soa32.push_relative(&soa, 0..x.len(), &c);
+        let targets = [
+            x[5],
+            [x[9][0] + 0.004, x[9][1], x[9][2] - 0.003],
+            [c[0] + 0.01, c[1] - 0.02, c[2]],
+            [c[0] + 0.3, c[1] + 0.1, c[2] - 0.2],
+        ];
+        let mut o64 = vec![super::super::Induced::default(); targets.len()];
+        let mut o32 = o64.clone();
+        p2p_induced(&targets, &soa, 0..x.len(), &mut o64);
+        p2p_leaf_f32(&targets, &c, &soa32, 0..x.len(), &mut o32);
+        for (d, f) in o64.iter().zip(&o32) {
+            let su = d.u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let sg = d.grad.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            for i in 0..3 {
+                assert!((d.u[i] - f.u[i]).abs() <= 1e-5 * su, "{:?} {:?}", d.u, f.u);
+                for l in 0..3 {
+                    assert!(
+                        (d.grad[i][l] - f.grad[i][l]).abs() <= 1e-5 * sg,
+                        "{:?} {:?}",
+                        d.grad,
+                        f.grad
+                    );
+                }
+            }
+        }
+        for i in 0..=360 {
+            let x = (-36.0 * i as f64 / 360.0) as f32;
+            let e = <f32 as Real>::exp_neg::<false>(x) as f64;
+            let exact = (x as f64).exp();
+            assert!(
+                (e / exact - 1.0).abs() < 1e-6,
+                "exp({x}) = {e}, not {exact}"
+            );
         }
     }
 

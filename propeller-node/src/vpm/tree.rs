@@ -16,7 +16,7 @@
 //! otherwise it is opened, and leaves (and accepted cells of fewer sources) are summed
 //! directly. Each target's sum runs in a fixed order: results are bit-identical run to run.
 
-use super::kernel::{fma, p2p_induced, SoaSources};
+use super::kernel::{fma, p2p_leaf_f32, Soa, SoaSources};
 use super::{Induced, Sources};
 use rayon::prelude::*;
 use std::sync::OnceLock;
@@ -293,7 +293,8 @@ fn split(
 #[derive(Debug, Clone)]
 pub struct Tree {
     cells: Vec<Cell>,
-    soa: SoaSources,
+    /// The sources in f32, positions relative to the centre of their leaf (the near field).
+    leaf32: Soa<f32>,
     /// Per cell: U (n_u × 3) then W (n_a × 9), see the module doc.
     coef: Vec<Vec<f64>>,
     /// Opening angle θ.
@@ -316,9 +317,15 @@ impl Tree {
                 .fold(0.0f64, |m, is| m.max(1.0 / is));
         }
         let coef: Vec<Vec<f64>> = cells.par_iter().map(|c| cell_coef(c, &soa)).collect();
+        // Leaves tile the tree order: each source is in exactly one, in order.
+        let mut leaf32 = Soa::<f32>::default();
+        for c in cells.iter().filter(|c| c.children.is_empty()) {
+            debug_assert_eq!(leaf32.x.len(), c.start);
+            leaf32.push_relative(&soa, c.start..c.end, &c.center);
+        }
         Tree {
             cells,
-            soa,
+            leaf32,
             coef,
             theta,
         }
@@ -366,8 +373,8 @@ impl Tree {
                 && dt - cell.radius > GAUSS_CUTOFF * cell.sigma_max;
             if accepted && cell.end - cell.start >= M2P_MIN {
                 far.push(c);
-            } else if accepted || cell.children.is_empty() {
-                // A far cell of few sources is cheaper (and exact) summed directly.
+            } else if cell.children.is_empty() {
+                // A leaf, or a far cell of few sources (≤ LEAF: a leaf too), summed directly.
                 near.push(c);
             } else {
                 // Reverse, so that children pop in their stored order.
@@ -377,7 +384,13 @@ impl Tree {
         let mut out = vec![Induced::default(); pts.len()];
         for &c in &near {
             let cell = &self.cells[c];
-            p2p_induced(pts, &self.soa, cell.start..cell.end, &mut out);
+            p2p_leaf_f32(
+                pts,
+                &cell.center,
+                &self.leaf32,
+                cell.start..cell.end,
+                &mut out,
+            );
         }
         m2p(self, &far, pts, &mut out);
         out
