@@ -10,7 +10,8 @@
 //! and ∂_m a_k = −(k_m + 1)·a_{k+e_m}. Hence u_i = Σ_j a_j·U_{j,i} and ∂_l u_i = Σ_j a_j·W_{j,il},
 //!   U_{j,i} = −(1/4π)·Σ_{m,n} ε_imn·j_m·M_{j−e_m,n},
 //!   W_{j,il} = (1/4π)·Σ_{m,n} ε_imn·j_m·(j_l − δ_ml)·M_{j−e_m−e_l,n},
-//! precomputed per cell. A cell is expanded for a target group of radius r_g at centre distance
+//! precomputed per cell, the moments of a leaf from its sources and of every other cell by
+//! shifting its children's (M2M). A cell is expanded for a target group of radius r_g at centre distance
 //! d when r_c < θ·(d − r_g) (every target sees it under θ) and d − r_g − r_c > 6σ_max (the
 //! Gaussian regularisation is 1 to 1e-7 there) and it holds at least [`M2P_MIN`] sources;
 //! otherwise it is opened, and leaves (and accepted cells of fewer sources) are summed
@@ -50,6 +51,9 @@ struct MultiIndex {
     /// `out[o] += c·m[s]` in the order they are summed (`m` flattened as 3·index + n, with a
     /// zero slot at 3·n_m for moments that do not exist).
     coef_terms: Vec<(u32, u32, f64)>,
+    /// The moment shift (M2M) from a child's centre to its parent's: for each k (|k| ≤ p),
+    /// terms (j, k − j, C(k, j)) over j ≤ k, C the product of the binomial coefficients.
+    shift_terms: Vec<Vec<(u32, u32, f64)>>,
 }
 
 impl MultiIndex {
@@ -105,9 +109,38 @@ impl MultiIndex {
             c1,
             c2,
             coef_terms: Vec::new(),
+            shift_terms: Vec::new(),
         };
         mi.coef_terms = mi.coef_map();
+        mi.shift_terms = mi.shift_map();
         mi
+    }
+
+    /// (x_p − c)^k = Σ_{j ≤ k} C(k, j)·(x_p − c′)^j·(c′ − c)^(k−j): a parent's moment about c is
+    /// the sum over its children of Σ_j C(k, j)·d^(k−j)·M_j(child about c′), d = c′ − c.
+    fn shift_map(&self) -> Vec<Vec<(u32, u32, f64)>> {
+        let binom = |n: usize, r: usize| -> f64 {
+            (0..r).fold(1.0, |b, i| b * (n - i) as f64 / (i + 1) as f64)
+        };
+        (0..self.n_m)
+            .map(|ki| {
+                let k = self.k[ki];
+                let mut terms = Vec::new();
+                for ji in 0..self.n_m {
+                    let j = self.k[ji];
+                    if (0..3).any(|i| j[i] > k[i]) {
+                        continue;
+                    }
+                    let rest = [k[0] - j[0], k[1] - j[1], k[2] - j[2]];
+                    let ri = self
+                        .index(rest)
+                        .expect("k − j is a multi-index of lower order");
+                    let c = (0..3).map(|i| binom(k[i], j[i])).product::<f64>();
+                    terms.push((ji as u32, ri as u32, c));
+                }
+                terms
+            })
+            .collect()
     }
 
     /// The terms of U_{j,i} = −(1/4π)·Σ ε_imn·j_m·M_{j−e_m,n} and
@@ -316,7 +349,24 @@ impl Tree {
                 .iter()
                 .fold(0.0f64, |m, is| m.max(1.0 / is));
         }
-        let coef: Vec<Vec<f64>> = cells.par_iter().map(|c| cell_coef(c, &soa)).collect();
+        // Moments: a leaf's from its sources, every other cell's by shifting its children's
+        // (cells are stored parents first, so in reverse order children come first).
+        let mut moments: Vec<Vec<f64>> = cells
+            .par_iter()
+            .map(|c| {
+                if c.children.is_empty() {
+                    leaf_moments(c, &soa)
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect();
+        for ci in (0..cells.len()).rev() {
+            if !cells[ci].children.is_empty() {
+                moments[ci] = shifted_moments(&cells, &moments, ci);
+            }
+        }
+        let coef: Vec<Vec<f64>> = moments.par_iter().map(|m| moment_coef(m)).collect();
         // Leaves tile the tree order: each source is in exactly one, in order.
         let mut leaf32 = Soa::<f32>::default();
         for c in cells.iter().filter(|c| c.children.is_empty()) {
@@ -409,10 +459,10 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
 }
 
-/// The cell's U and W coefficients from its moments M_{k,n}, |k| ≤ p.
-fn cell_coef(c: &Cell, s: &SoaSources) -> Vec<f64> {
+/// A leaf's moments M_{k,n} = Σ_p (x_p − c)^k·α_{p,n}, |k| ≤ p, at 3·index(k) + n, with the
+/// zero slot (3·n_m) the coefficient map points at.
+fn leaf_moments(c: &Cell, s: &SoaSources) -> Vec<f64> {
     let mi = MultiIndex::get();
-    // Moments M_{k,n} at 3·index(k) + n, and the zero slot the coefficient map points at.
     let mut m = vec![0.0f64; 3 * mi.n_m + 1];
     let mut pw = vec![0.0f64; mi.n_m];
     for p in c.start..c.end {
@@ -422,18 +472,56 @@ fn cell_coef(c: &Cell, s: &SoaSources) -> Vec<f64> {
             s.z[p] - c.center[2],
         ];
         let a = [s.ax[p], s.ay[p], s.az[p]];
-        pw[0] = 1.0;
-        for j in 1..mi.n_m {
-            // d^k = d^(k − e_i)·d_i for the first i with k_i ≥ 1.
-            let i = (0..3).find(|&i| mi.k[j][i] >= 1).unwrap_or(0);
-            pw[j] = pw[mi.prev1[j][i]] * d[i];
-        }
+        powers(&d, &mut pw);
         for j in 0..mi.n_m {
             for n in 0..3 {
                 m[3 * j + n] += pw[j] * a[n];
             }
         }
     }
+    m
+}
+
+/// d^k for |k| ≤ p: d^k = d^(k − e_i)·d_i for the first i with k_i ≥ 1.
+fn powers(d: &[f64; 3], pw: &mut [f64]) {
+    let mi = MultiIndex::get();
+    pw[0] = 1.0;
+    for j in 1..mi.n_m {
+        let i = (0..3).find(|&i| mi.k[j][i] >= 1).unwrap_or(0);
+        pw[j] = pw[mi.prev1[j][i]] * d[i];
+    }
+}
+
+/// Cell `ci`'s moments from its children's (M2M, see [`MultiIndex::shift_map`]).
+fn shifted_moments(cells: &[Cell], moments: &[Vec<f64>], ci: usize) -> Vec<f64> {
+    let mi = MultiIndex::get();
+    let c = &cells[ci];
+    let mut m = vec![0.0f64; 3 * mi.n_m + 1];
+    let mut pw = vec![0.0f64; mi.n_m];
+    for &ch in &c.children {
+        let cc = &cells[ch].center;
+        let d = [
+            cc[0] - c.center[0],
+            cc[1] - c.center[1],
+            cc[2] - c.center[2],
+        ];
+        powers(&d, &mut pw);
+        let mc = &moments[ch];
+        for (k, terms) in mi.shift_terms.iter().enumerate() {
+            for &(j, r, b) in terms {
+                let f = b * pw[r as usize];
+                for n in 0..3 {
+                    m[3 * k + n] += f * mc[3 * j as usize + n];
+                }
+            }
+        }
+    }
+    m
+}
+
+/// The cell's U and W coefficients from its moments M_{k,n}, |k| ≤ p.
+fn moment_coef(m: &[f64]) -> Vec<f64> {
+    let mi = MultiIndex::get();
     let mut out = vec![0.0; mi.n_u * 3 + mi.n_a * 9];
     for &(o, s, c) in &mi.coef_terms {
         out[o as usize] += c * m[s as usize];
@@ -626,6 +714,47 @@ mod tests {
         let (e1, e2) = (err(1.0), err(2.0));
         assert!(e1.0 / e2.0 > 20.0 && e1.1 / e2.1 > 20.0, "{e1:?} {e2:?}");
         assert!(e2.0 < 1e-5 && e2.1 < 1e-5, "{e2:?}");
+    }
+
+    /// The moments of every internal cell, shifted up from its children (M2M), equal the
+    /// moments summed from its own sources about its centre: binomial expansion of
+    /// (x_p − c)^k, exact up to rounding (1e-12 of the largest moment of the cell).
+    #[test]
+    fn shifted_moments_equal_direct_moments() {
+        let n = 2000;
+        let mut s: u64 = 777;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
+        };
+        let x: Vec<[f64; 3]> = (0..n).map(|_| [rnd(), rnd() * 0.3, rnd() * 0.2]).collect();
+        let alpha: Vec<[f64; 3]> = (0..n).map(|_| [rnd(), rnd(), rnd()]).collect();
+        let sigma = vec![0.01; n];
+        let soa = SoaSources::new(Sources {
+            x: &x,
+            alpha: &alpha,
+            sigma: &sigma,
+        });
+        let (cells, idx) = octree(&soa.points(), LEAF);
+        let soa = soa.permute(&idx);
+        let mut moments: Vec<Vec<f64>> = cells.iter().map(|c| leaf_moments(c, &soa)).collect();
+        let mut internal = 0;
+        for ci in (0..cells.len()).rev() {
+            if cells[ci].children.is_empty() {
+                continue;
+            }
+            internal += 1;
+            let shifted = shifted_moments(&cells, &moments, ci);
+            let direct = &moments[ci];
+            let scale = direct.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (a, b) in shifted.iter().zip(direct) {
+                assert!((a - b).abs() <= 1e-12 * scale, "cell {ci}: {a} vs {b}");
+            }
+            moments[ci] = shifted;
+        }
+        assert!(internal >= 3, "only {internal} internal cells");
     }
 
     pub(crate) fn rel_rms(d: &[Induced], t: &[Induced]) -> (f64, f64) {
