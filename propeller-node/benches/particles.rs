@@ -58,7 +58,7 @@ fn rel_err(d: &[Induced], t: &[Induced]) -> (f64, f64) {
     ((eu / su).sqrt(), (eg / sg).sqrt())
 }
 
-fn peak_gflops() -> (f64, f64, String) {
+fn peak_gflops() -> (f64, f64, String, usize) {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let mhz = info
         .lines()
@@ -74,9 +74,10 @@ fn peak_gflops() -> (f64, f64, String) {
         .trim()
         .to_string();
     let avx512 = info.contains("avx512f");
-    let flops_per_cycle = if avx512 { 32.0 } else { 16.0 }; // 2 FMA units × lanes × 2
+    let lanes = if avx512 { 8 } else { 4 };
+    let flops_per_cycle = (2 * lanes * 2) as f64; // 2 FMA units × lanes × 2
     let cores = rayon::current_num_threads() as f64;
-    (mhz * 1e-3 * flops_per_cycle * cores, mhz, model)
+    (mhz * 1e-3 * flops_per_cycle * cores, mhz, model, lanes)
 }
 
 /// Flops of one interaction as written in `vpm::kernel` (an FMA counts 2): the near path
@@ -113,13 +114,14 @@ fn cpu_seconds() -> f64 {
 }
 
 fn main() {
-    let (peak, mhz, model) = peak_gflops();
+    let (peak, mhz, model, lanes) = peak_gflops();
     println!(
-        "machine: {model}, {} rayon threads, kernel ISA {}; peak = {} cores × {:.2} GHz × 2 FMA units × 8 f64 lanes × 2 = {peak:.0} GFLOP/s",
+        "machine: {model}, {} rayon threads, kernel ISA {}; peak = {} cores × {:.2} GHz × 2 FMA units × {} f64 lanes × 2 = {peak:.0} GFLOP/s",
         rayon::current_num_threads(),
         propeller_node::vpm::kernel::simd_level(),
         rayon::current_num_threads(),
-        mhz * 1e-3
+        mhz * 1e-3,
+        lanes
     );
     let sizes: Vec<usize> = std::env::var("VPM_BENCH_N")
         .ok()

@@ -19,8 +19,11 @@
 //! - ρ > 8.5: q = 1, q′ = 0 (1 − q < 2e-15).
 //!
 //! [`p2p_induced`] sums many sources at once: sources in structure-of-arrays form ([`SoaSources`]),
-//! eight at a time in a branch-free block the compiler vectorises, compiled for AVX-512F, for
-//! AVX2 + FMA and for the baseline target and selected at run time (`is_x86_feature_detected!`).
+//! eight at a time in a block whose lane loops are branch-free (the block's near/series case is
+//! chosen once per block, at compile time in [`factors_in`]) so that the compiler vectorises
+//! them, compiled for AVX-512F, for AVX2 + FMA and for the baseline target and selected at run
+//! time (`is_x86_feature_detected!`). [`p2p_leaf_f32`] is the same sum in single precision for
+//! the tree's near field, positions relative to the leaf's centre.
 
 use std::f64::consts::PI;
 
