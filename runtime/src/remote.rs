@@ -259,32 +259,13 @@ impl RemoteNode {
         Ok(self.steps.as_ref().expect("declared above"))
     }
 
-    /// Wait for a step request's reply: spin, then block in `POLL` slices, checking the node.
+    /// Wait for a step request's reply, checking the node between `POLL` slices.
     fn wait_step<Rep: Message + Default>(&mut self, pending: Pending) -> Result<Rep, NodeError> {
         let spin_until = Instant::now() + SPIN;
         loop {
             let replies = &self.steps.as_ref().expect("a step was sent").replies;
-            let next = if Instant::now() < spin_until {
-                match replies.try_recv() {
-                    Ok(None) => {
-                        std::hint::spin_loop();
-                        continue;
-                    }
-                    r => r,
-                }
-            } else {
-                replies.recv_timeout(POLL)
-            };
-            match next {
-                Ok(Some(sample)) => {
-                    return Rep::decode(sample.payload().to_bytes().as_ref()).map_err(|e| {
-                        NodeError::Garbled {
-                            role: self.role.clone(),
-                            verb: "step".into(),
-                            detail: e.to_string(),
-                        }
-                    })
-                }
+            match next_reply(replies, spin_until) {
+                Ok(Some(sample)) => return self.decode("step", &sample.payload().to_bytes()),
                 Ok(None) => {
                     self.check_process("step")?;
                     if pending.started.elapsed() >= pending.timeout {
@@ -300,6 +281,15 @@ impl RemoteNode {
         }
     }
 
+    /// A reply's payload as `Rep`, or `Garbled` naming the node and the verb.
+    fn decode<Rep: Message + Default>(&self, verb: &str, bytes: &[u8]) -> Result<Rep, NodeError> {
+        Rep::decode(bytes).map_err(|e| NodeError::Garbled {
+            role: self.role.clone(),
+            verb: verb.into(),
+            detail: e.to_string(),
+        })
+    }
+
     /// Wait for a started query's reply.
     pub fn wait<Rep: Message + Default>(&mut self, pending: Pending) -> Result<Rep, NodeError> {
         let replies = match &pending.replies {
@@ -307,39 +297,12 @@ impl RemoteNode {
             Replies::Query(r) => r,
         };
         let verb_name = pending.verb.as_str();
-        // Spin briefly before blocking: on virtual machines an idle vCPU halts, and waking it
-        // for the reply costs more than a quick node takes to answer (see `SPIN`).
         let spin_until = Instant::now() + SPIN;
-        let mut first = None;
-        while Instant::now() < spin_until {
-            match replies.try_recv() {
-                Ok(Some(r)) => {
-                    first = Some(Ok(Some(r)));
-                    break;
-                }
-                Ok(None) => std::hint::spin_loop(),
-                Err(e) => {
-                    first = Some(Err(e));
-                    break;
-                }
-            }
-        }
         loop {
-            let next = match first.take() {
-                Some(r) => r,
-                None => replies.recv_timeout(POLL),
-            };
-            match next {
+            match next_reply(replies, spin_until) {
                 Ok(Some(reply)) => {
                     return match reply.into_result() {
-                        Ok(sample) => {
-                            let bytes = sample.payload().to_bytes();
-                            Rep::decode(bytes.as_ref()).map_err(|e| NodeError::Garbled {
-                                role: self.role.clone(),
-                                verb: verb_name.into(),
-                                detail: e.to_string(),
-                            })
-                        }
+                        Ok(sample) => self.decode(verb_name, &sample.payload().to_bytes()),
                         // Zenoh answers a query that ran out of time with an error reply.
                         Err(_) if pending.started.elapsed() + POLL >= pending.timeout => {
                             self.check_process(verb_name)?;
@@ -405,6 +368,22 @@ impl RemoteNode {
             let _ = child.wait();
         }
     }
+}
+
+/// The next item of a reply channel: polled without blocking until `spin_until` (on virtual
+/// machines an idle vCPU halts, and waking it for the reply costs more than a quick node takes
+/// to answer, see `SPIN`), after that waited for at most `POLL` (`Ok(None)`: nothing yet).
+fn next_reply<T>(
+    replies: &zenoh::handlers::FifoChannelHandler<T>,
+    spin_until: Instant,
+) -> zenoh::Result<Option<T>> {
+    while Instant::now() < spin_until {
+        match replies.try_recv() {
+            Ok(None) => std::hint::spin_loop(),
+            r => return r,
+        }
+    }
+    replies.recv_timeout(POLL)
 }
 
 /// A request in flight.

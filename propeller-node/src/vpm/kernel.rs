@@ -174,20 +174,11 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn min(self, o: f32) -> f32 {
-        if o < self {
-            o
-        } else {
-            self
-        }
+        f32::min(self, o)
     }
     #[inline(always)]
     fn clamp(self, lo: f32, hi: f32) -> f32 {
-        let a = if self < lo { lo } else { self };
-        if a > hi {
-            hi
-        } else {
-            a
-        }
+        f32::clamp(self, lo, hi)
     }
     #[inline(always)]
     fn fma<const F: bool>(a: f32, b: f32, c: f32) -> f32 {
@@ -204,7 +195,7 @@ impl Real for f32 {
         const MAGIC: f32 = 12_582_912.0; // 1.5·2²³
         const LN2_HI: f32 = 0.693_145_75;
         const LN2_LO: f32 = 1.428_606_8e-6;
-        let x = if x < -87.0 { -87.0 } else { x };
+        let x = x.max(-87.0);
         let k = x * std::f32::consts::LOG2_E + MAGIC;
         let n = k - MAGIC;
         let r = Self::fma::<F>(-n, LN2_LO, Self::fma::<F>(-n, LN2_HI, x));
@@ -297,12 +288,11 @@ fn factors_in<R: Real, const F: bool, const NEAR: bool, const SERIES: bool>(
     r2: R,
     is: R,
 ) -> (R, R) {
-    let (near, series) = (NEAR, SERIES);
     let r = r2.sqrt();
     let inv_r = R::c(1.0) / r;
     let inv_r2 = inv_r * inv_r;
     let inv_r3 = inv_r * inv_r2;
-    if !near {
+    if !NEAR {
         let g = R::c(INV_4PI) * inv_r3;
         return (g, R::c(-3.0) * g * inv_r2);
     }
@@ -321,7 +311,7 @@ fn factors_in<R: Real, const F: bool, const NEAR: bool, const SERIES: bool>(
     let mut g = R::c(INV_4PI) * q * inv_r3;
     let mut gp =
         R::c(INV_4PI) * inv_r2 * (R::c(FRAC_SQRT_2_PI) * ef * is3 - R::c(3.0) * q * inv_r3);
-    if series {
+    if SERIES {
         let mut s = R::c(SERIES_A[N_SERIES - 1]);
         let mut d = R::c(SERIES_B[N_SERIES - 1]);
         let mut k = N_SERIES - 1;
@@ -543,21 +533,9 @@ fn block_sum<R: Real, const F: bool>(t: &[R; 3], b: &Block<R>, acc: &mut Acc<R>)
     let mut g = [R::c(0.0); LANES];
     let mut gp = [R::c(0.0); LANES];
     match (near, series) {
-        (false, _) => {
-            for l in 0..LANES {
-                (g[l], gp[l]) = factors_in::<R, F, false, false>(r2[l], b.is[l]);
-            }
-        }
-        (true, false) => {
-            for l in 0..LANES {
-                (g[l], gp[l]) = factors_in::<R, F, true, false>(r2[l], b.is[l]);
-            }
-        }
-        (true, true) => {
-            for l in 0..LANES {
-                (g[l], gp[l]) = factors_in::<R, F, true, true>(r2[l], b.is[l]);
-            }
-        }
+        (false, _) => lane_factors::<R, F, false, false>(&r2, &b.is, &mut g, &mut gp),
+        (true, false) => lane_factors::<R, F, true, false>(&r2, &b.is, &mut g, &mut gp),
+        (true, true) => lane_factors::<R, F, true, true>(&r2, &b.is, &mut g, &mut gp),
     }
     for l in 0..LANES {
         let (g, gp) = (g[l], gp[l]);
@@ -579,6 +557,19 @@ fn block_sum<R: Real, const F: bool>(t: &[R; 3], b: &Block<R>, acc: &mut Acc<R>)
         acc[9][l] = R::fma::<F>(p2, rx, R::fma::<F>(-g, ay, acc[9][l]));
         acc[10][l] = R::fma::<F>(p2, ry, R::fma::<F>(g, ax, acc[10][l]));
         acc[11][l] = R::fma::<F>(p2, rz, acc[11][l]);
+    }
+}
+
+/// [`factors_in`] of every lane of a block, one branch-free loop.
+#[inline(always)]
+fn lane_factors<R: Real, const F: bool, const NEAR: bool, const SERIES: bool>(
+    r2: &[R; LANES],
+    is: &[R; LANES],
+    g: &mut [R; LANES],
+    gp: &mut [R; LANES],
+) {
+    for l in 0..LANES {
+        (g[l], gp[l]) = factors_in::<R, F, NEAR, SERIES>(r2[l], is[l]);
     }
 }
 

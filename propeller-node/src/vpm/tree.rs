@@ -650,13 +650,7 @@ mod tests {
     #[test]
     fn tree_matches_direct() {
         let n = 3000;
-        let mut s: u64 = 12345;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
-        };
+        let mut rnd = uniform(12345);
         let x: Vec<[f64; 3]> = (0..n).map(|_| [rnd(), rnd() * 0.3, rnd() * 0.3]).collect();
         let alpha: Vec<[f64; 3]> = (0..n)
             .map(|_| [rnd() * 1e-4, rnd() * 1e-4, rnd() * 1e-4])
@@ -722,13 +716,7 @@ mod tests {
     #[test]
     fn shifted_moments_equal_direct_moments() {
         let n = 2000;
-        let mut s: u64 = 777;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
-        };
+        let mut rnd = uniform(777);
         let x: Vec<[f64; 3]> = (0..n).map(|_| [rnd(), rnd() * 0.3, rnd() * 0.2]).collect();
         let alpha: Vec<[f64; 3]> = (0..n).map(|_| [rnd(), rnd(), rnd()]).collect();
         let sigma = vec![0.01; n];
@@ -755,6 +743,17 @@ mod tests {
             moments[ci] = shifted;
         }
         assert!(internal >= 3, "only {internal} internal cells");
+    }
+
+    /// Reproducible uniform numbers in [−½, ½) (a 64-bit LCG) for the random fields.
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
+        }
     }
 
     pub(crate) fn rel_rms(d: &[Induced], t: &[Induced]) -> (f64, f64) {
