@@ -5,7 +5,7 @@
 //!
 //! Config: `nodes = N` (beam node count, default 17), `hubs = H` (default 1),
 //! `fail_at_step = K` (answer step K with an error: fault tests), `sleep_at_step = K`
-//! with `sleep_s = S` (stall: timeout tests), `exit_at_step = K` (die: fault tests),
+//! with `sleep_s = S` (stall: timeout tests), `exit_at_step = K` (die: fault tests), `panic_at_step = K` (a bug in a model: fault tests),
 //! `nan_at_step = K` (emit a NaN load: refusal tests), `step_sleep_s = S` (every step),
 //! `mismatch_nodes = N` (claim a wrong mesh size).
 
@@ -26,6 +26,7 @@ struct NullConfig {
     #[serde(default)]
     sleep_s: f64,
     exit_at_step: Option<u64>,
+    panic_at_step: Option<u64>,
     nan_at_step: Option<u64>,
     /// Sleep this long in every step, s (keeps a run going for fault tests).
     #[serde(default)]
@@ -190,6 +191,9 @@ impl Component for NullComponent {
     fn step(&mut self, req: &v1::StepRequest) -> Result<StepOutput, ComponentError> {
         if self.cfg.exit_at_step == Some(req.step) {
             std::process::exit(3);
+        }
+        if self.cfg.panic_at_step == Some(req.step) {
+            panic!("null model told to panic at step {}", req.step);
         }
         if self.cfg.step_sleep_s > 0.0 {
             std::thread::sleep(std::time::Duration::from_secs_f64(self.cfg.step_sleep_s));

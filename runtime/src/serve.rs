@@ -8,6 +8,7 @@ use prost::Message;
 use schemas::component::{first_non_finite, Component, ComponentError, ComponentFactory};
 use schemas::keys::{self, Verb};
 use schemas::v1;
+use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::Arc;
@@ -51,6 +52,12 @@ pub fn serve(args: &ServeArgs, factory: &dyn ComponentFactory) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("watching the coordinator: {e}"))?;
 
     // Queries (every verb) and step publications arrive through one channel, in order.
+    // Not answered in zenoh's callback: that saves a thread wake-up (0.82 of the coupled step
+    // in `cargo bench -p coordinator --bench coupling`), but the reply's publication may then
+    // wait for zenoh's transmit task, which stays queued behind the receive task running the
+    // callback; with several requests in one received batch (node replay keeps 8 in flight)
+    // the node stalled until zenoh closed the link ("Unable to push non droppable network
+    // message"), and so did a 2 MB reply.
     let (tx, incoming) = std::sync::mpsc::channel::<Incoming>();
     let tx_query = tx.clone();
     let _queryable = session
@@ -303,7 +310,26 @@ impl NodeServer<'_> {
                             req.step
                         )));
                     }
-                    let out = if trim { c.trim(&req)? } else { c.step(&req)? };
+                    // A panicking model (a bug) answers ERROR naming itself and the step,
+                    // rather than ending the process with a bare exit status.
+                    let advanced = std::panic::catch_unwind(AssertUnwindSafe(|| {
+                        if trim {
+                            c.trim(&req)
+                        } else {
+                            c.step(&req)
+                        }
+                    }));
+                    let out = advanced.map_err(|panic| {
+                        let why = panic
+                            .downcast_ref::<&str>()
+                            .map(|m| m.to_string())
+                            .or_else(|| panic.downcast_ref::<String>().cloned())
+                            .unwrap_or_default();
+                        ComponentError::Failed(format!(
+                            "the {} model panicked at {what} {}: {why}",
+                            self.role, req.step
+                        ))
+                    })??;
                     if let Some(bad) = first_non_finite(&out.outputs) {
                         return Err(ComponentError::Failed(format!(
                             "non-finite output at {what} {}: {bad}",

@@ -124,6 +124,37 @@ fn nan_load_is_refused_naming_node_step_and_channel() {
     assert_eq!(step_replies(&rec, "structure").len(), 7);
 }
 
+/// A model that panics (a bug) answers ERROR naming itself and the step, instead of the node
+/// process ending with a bare exit status.
+#[test]
+fn panicking_model_is_named_with_its_step() {
+    let s = Scratch::new("panic");
+    let out_file = s.path("o.mcap");
+    let case = case_with(&s, "c.toml", |c| {
+        c.replace(
+            "[nodes.propeller]\nmodel = \"null\"",
+            "[nodes.propeller]\nmodel = \"null\"\nconfig = { panic_at_step = 5 }",
+        )
+    });
+    let started = Instant::now();
+    let out = slipstream(&["run", &case, "--out", &out_file.to_string_lossy()]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("the propeller model panicked at step 5")
+            && err.contains("null model told to panic at step 5"),
+        "{err}"
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        started.elapsed()
+    );
+    let rec = Recording::open(&out_file).expect("recording readable");
+    assert!(rec.truncated.is_none(), "{:?}", rec.truncated);
+    assert_eq!(step_replies(&rec, "structure").len(), 5);
+}
+
 #[test]
 fn step_timeout_is_reported_with_node_and_step() {
     let s = Scratch::new("timeout");
