@@ -120,15 +120,20 @@ pub(crate) trait Real:
     fn c(v: f64) -> Self;
     fn to_f64(self) -> f64;
     fn sqrt(self) -> Self;
-    fn min(self, o: Self) -> Self;
     fn clamp(self, lo: Self, hi: Self) -> Self;
     /// a·b + c, fused when `F`.
     fn fma<const F: bool>(a: Self, b: Self, c: Self) -> Self;
     /// exp(x) for x ≤ 0, branch-free.
     fn exp_neg<const F: bool>(x: Self) -> Self;
+    /// Terms of [`X_CHEB`] summed: those above this type's rounding.
+    const CHEB_TERMS: usize;
+    /// Terms of the small-ρ series ([`SERIES_A`], [`SERIES_B`]) summed.
+    const SERIES_TERMS: usize;
 }
 
 impl Real for f64 {
+    const CHEB_TERMS: usize = X_CHEB.len();
+    const SERIES_TERMS: usize = N_SERIES;
     #[inline(always)]
     fn c(v: f64) -> f64 {
         v
@@ -140,10 +145,6 @@ impl Real for f64 {
     #[inline(always)]
     fn sqrt(self) -> f64 {
         f64::sqrt(self)
-    }
-    #[inline(always)]
-    fn min(self, o: f64) -> f64 {
-        f64::min(self, o)
     }
     #[inline(always)]
     fn clamp(self, lo: f64, hi: f64) -> f64 {
@@ -160,6 +161,10 @@ impl Real for f64 {
 }
 
 impl Real for f32 {
+    // The left-out tails are below f32's rounding (2⁻²⁴ ≈ 6e-8 relative): Σ|c₉…c₁₄| = 4e-9
+    // against X ≥ 0.09 on ρ ≤ 8.5; a₆·z⁶ < 1e-10 against S ≥ 0.26 for z = ρ²/2 < 1/8.
+    const CHEB_TERMS: usize = 9;
+    const SERIES_TERMS: usize = 6;
     #[inline(always)]
     fn c(v: f64) -> f32 {
         v as f32
@@ -173,10 +178,6 @@ impl Real for f32 {
         f32::sqrt(self)
     }
     #[inline(always)]
-    fn min(self, o: f32) -> f32 {
-        f32::min(self, o)
-    }
-    #[inline(always)]
     fn clamp(self, lo: f32, hi: f32) -> f32 {
         f32::clamp(self, lo, hi)
     }
@@ -188,8 +189,8 @@ impl Real for f32 {
             a * b + c
         }
     }
-    /// x = n·ln2 + r, |r| ≤ ln2/2, e^r by its Taylor polynomial of degree 8 (truncation
-    /// < 3e-10, below f32's rounding), 2ⁿ from the exponent bits; x clamped at −87 (2⁻¹²⁶).
+    /// x = n·ln2 + r, |r| ≤ ln2/2, e^r by its Taylor polynomial of degree 7 (truncation
+    /// < 8e-9 relative, below f32's rounding), 2ⁿ from the exponent bits; x clamped at −87 (2⁻¹²⁶).
     #[inline(always)]
     fn exp_neg<const F: bool>(x: f32) -> f32 {
         const MAGIC: f32 = 12_582_912.0; // 1.5·2²³
@@ -199,8 +200,8 @@ impl Real for f32 {
         let k = x * std::f32::consts::LOG2_E + MAGIC;
         let n = k - MAGIC;
         let r = Self::fma::<F>(-n, LN2_LO, Self::fma::<F>(-n, LN2_HI, x));
-        let mut p = INV_FACT[8] as f32;
-        let mut j = 8;
+        let mut p = INV_FACT[7] as f32;
+        let mut j = 7;
         while j >= 1 {
             p = Self::fma::<F>(p, r, INV_FACT[j - 1] as f32);
             j -= 1;
@@ -258,7 +259,7 @@ fn erfcx_scaled<R: Real, const F: bool>(rho: R) -> R {
     let t2 = R::c(2.0) * t;
     let mut b1 = R::c(0.0);
     let mut b2 = R::c(0.0);
-    let mut k = X_CHEB.len() - 1;
+    let mut k = R::CHEB_TERMS - 1;
     while k >= 1 {
         let b0 = R::fma::<F>(t2, b1, R::c(X_CHEB[k]) - b2);
         b2 = b1;
@@ -312,9 +313,9 @@ fn factors_in<R: Real, const F: bool, const NEAR: bool, const SERIES: bool>(
     let mut gp =
         R::c(INV_4PI) * inv_r2 * (R::c(FRAC_SQRT_2_PI) * ef * is3 - R::c(3.0) * q * inv_r3);
     if SERIES {
-        let mut s = R::c(SERIES_A[N_SERIES - 1]);
-        let mut d = R::c(SERIES_B[N_SERIES - 1]);
-        let mut k = N_SERIES - 1;
+        let mut s = R::c(SERIES_A[R::SERIES_TERMS - 1]);
+        let mut d = R::c(SERIES_B[R::SERIES_TERMS - 1]);
+        let mut k = R::SERIES_TERMS - 1;
         while k >= 1 {
             s = R::fma::<F>(s, z, R::c(SERIES_A[k - 1]));
             d = R::fma::<F>(d, z, R::c(SERIES_B[k - 1]));
@@ -518,16 +519,18 @@ fn block_sum<R: Real, const F: bool>(t: &[R; 3], b: &Block<R>, acc: &mut Acc<R>)
     let mut dy = [R::c(0.0); LANES];
     let mut dz = [R::c(0.0); LANES];
     let mut r2 = [R::c(0.0); LANES];
-    let mut rho2_min = R::c(f64::INFINITY);
+    // Which cases the block holds, as OR-ed lane comparisons: a running minimum (f64::min,
+    // with its NaN rule) compiled to a scalar chain, 10 % of the X-HALE bench's CPU time.
+    let (mut near, mut series) = (false, false);
     for l in 0..LANES {
         dx[l] = t[0] - b.x[l];
         dy[l] = t[1] - b.y[l];
         dz[l] = t[2] - b.z[l];
         r2[l] = R::fma::<F>(dx[l], dx[l], R::fma::<F>(dy[l], dy[l], dz[l] * dz[l]));
-        rho2_min = rho2_min.min(r2[l] * b.is[l] * b.is[l]);
+        let rho2 = r2[l] * b.is[l] * b.is[l];
+        near |= rho2 <= R::c(RHO_FAR * RHO_FAR);
+        series |= rho2 < R::c(RHO_SERIES * RHO_SERIES);
     }
-    let near = rho2_min <= R::c(RHO_FAR * RHO_FAR);
-    let series = rho2_min < R::c(RHO_SERIES * RHO_SERIES);
     // The kernel factors lane by lane, one branch-free loop per case of the block (kept in
     // two rows, not pairs, so that the lanes stay in vector registers).
     let mut g = [R::c(0.0); LANES];
