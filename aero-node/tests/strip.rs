@@ -283,8 +283,7 @@ fn bad_input_is_refused_with_location() {
     bad.position[3 * 2 + 2] = f64::NAN;
     let e = comp
         .step(&step_request(3, 0.01, bad))
-        .err()
-        .expect("NaN refused")
+        .expect_err("NaN refused")
         .to_string();
     println!("{e}");
     assert!(e.contains("step 3") && e.contains("node 2"), "{e}");
@@ -292,8 +291,7 @@ fn bad_input_is_refused_with_location() {
     bad.angular_velocity[3 * 4] = f64::INFINITY;
     let e = comp
         .step(&step_request(7, 0.01, bad))
-        .err()
-        .expect("inf refused")
+        .expect_err("inf refused")
         .to_string();
     assert!(e.contains("step 7") && e.contains("node 4"), "{e}");
 

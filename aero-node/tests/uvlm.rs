@@ -104,6 +104,7 @@ fn elliptic_wing(n: usize, alpha_deg: f64) -> (f64, f64, f64) {
 ///   only +0.2 % (N = 80: 4.805 with M = 1, 4.815 with M = 4 and 8).
 /// - Induced drag (Kutta–Joukowski on the bound segments, α = 2°, N = 160): within 3 % of
 ///   C_L²/(π·AR), elliptic loading (e = 1).
+///
 /// ref: analytic (lifting-line theory; Jones's edge correction; elliptic loading); tolerances
 /// stated above.
 #[test]

@@ -218,8 +218,7 @@ fn uvlm_bad_input() {
     bad.orientation[4 * 3 + 1] = f64::NAN;
     let e = comp
         .step(&step_request(2, 0.01, bad))
-        .err()
-        .expect("refused")
+        .expect_err("refused")
         .to_string();
     println!("{e}");
     assert!(e.contains("step 2") && e.contains("node 3"), "{e}");

@@ -839,7 +839,7 @@ impl Run<'_> {
                 "the {role} node discarded {} (t = {} s) and the {} scheme cannot retry it: {}",
                 at(),
                 req.t,
-                self.case.case.run.scheme.name().to_string(),
+                self.case.case.run.scheme.name(),
                 reply.message
             ),
             _ => bail!(
@@ -1020,7 +1020,7 @@ pub fn describe_json(d: &v1::NodeDescription) -> serde_json::Value {
             "description": v.description,
         })
     };
-    let caps = d.capabilities.clone().unwrap_or_default();
+    let caps = d.capabilities.unwrap_or_default();
     serde_json::json!({
         "role": d.role,
         "model": d.model,

@@ -109,7 +109,7 @@ fn main() {
     let mut k = 0u64;
     let mut last;
     let mut times = Vec::new();
-    let mut field = None;
+    let mut field;
     loop {
         let req = v1::StepRequest {
             step: k,

@@ -185,6 +185,8 @@ fn step_timeout_is_reported_with_node_and_step() {
 /// Start a long null run (the propeller sleeps 2 ms a step) and wait until more than 20 structure
 /// steps are recorded; returns the coordinator and the pid of each node, from their recorded
 /// descriptions, in the order aero, propeller, structure.
+// The coordinator is returned to the caller, which waits for it; on a failure here it is killed.
+#[allow(clippy::zombie_processes)]
 fn start_long_run(s: &Scratch, out_file: &std::path::Path) -> (std::process::Child, Vec<u32>) {
     let case = case_with(s, "c.toml", |c| {
         c.replace("t_end = 0.5", "t_end = 100.0").replace(
@@ -192,14 +194,19 @@ fn start_long_run(s: &Scratch, out_file: &std::path::Path) -> (std::process::Chi
             "[nodes.propeller]\nmodel = \"null\"\nconfig = { step_sleep_s = 0.002 }",
         )
     });
-    let coordinator = Command::new(bin("slipstream"))
+    let mut coordinator = Command::new(bin("slipstream"))
         .args(["run", &case, "--out", &out_file.to_string_lossy()])
         .stderr(Stdio::piped())
         .spawn()
         .expect("start slipstream");
     let deadline = Instant::now() + Duration::from_secs(20);
     loop {
-        assert!(Instant::now() < deadline, "the run did not start");
+        if Instant::now() >= deadline {
+            // Not left running (100 s of simulated time) beside the other tests.
+            let _ = coordinator.kill();
+            let _ = coordinator.wait();
+            panic!("the run did not start");
+        }
         std::thread::sleep(Duration::from_millis(100));
         let Ok(rec) = Recording::open(out_file) else {
             continue;

@@ -136,7 +136,7 @@ fn a_killed_run_resumes_bit_for_bit_from_its_last_checkpoint() {
     let full = run(&case, &s.path("full.mcap"));
     let b = Recording::open(&resumed).unwrap();
     let k = step_replies(&b, "structure")[0].step;
-    assert!(k >= 300 && k % 100 == 0, "resumed at step {k}");
+    assert!(k >= 300 && k.is_multiple_of(100), "resumed at step {k}");
     let from_k = |r: &Recording| -> Vec<(String, u64, Vec<u8>)> {
         comparable_payloads(r)
             .into_iter()
