@@ -4,6 +4,7 @@
 
 pub mod direct;
 pub mod kernel;
+mod local;
 pub mod particles;
 pub mod segments;
 pub mod tree;

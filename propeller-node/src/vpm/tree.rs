@@ -11,13 +11,19 @@
 //!   U_{j,i} = −(1/4π)·Σ_{m,n} ε_imn·j_m·M_{j−e_m,n},
 //!   W_{j,il} = (1/4π)·Σ_{m,n} ε_imn·j_m·(j_l − δ_ml)·M_{j−e_m−e_l,n},
 //! precomputed per cell, the moments of a leaf from its sources and of every other cell by
-//! shifting its children's (M2M). A cell is expanded for a target group of radius r_g at centre distance
-//! d when r_c < θ·(d − r_g) (every target sees it under θ) and d − r_g − r_c > 6σ_max (the
-//! Gaussian regularisation is 1 to 1e-7 there) and it holds at least [`M2P_MIN`] sources;
-//! otherwise it is opened, and leaves (and accepted cells of fewer sources) are summed
-//! directly. Each target's sum runs in a fixed order: results are bit-identical run to run.
+//! shifting its children's (M2M). For a target group of radius r_g at centre distance d, a cell
+//! beyond the Gaussian cores (d − r_g − r_c > 6σ_max: the regularisation is 1 to 1e-7 there)
+//! - enters the group's local expansion (`local.rs`: one M2L per cell and group, evaluated at
+//!   every target) when r_c + r_g < 0.75·θ·d ([`LOCAL_THETA`]) and it holds at least
+//!   [`M2L_MIN`] sources;
+//! - else is expanded at each target (M2P) when r_c < θ·(d − r_g) (every target sees it under θ)
+//!   and it holds at least [`M2P_MIN`] sources;
+//! - else is opened; leaves (and accepted cells of fewer sources) are summed directly.
+//!
+//! Each target's sum runs in a fixed order: results are bit-identical run to run.
 
 use super::kernel::{fma, p2p_leaf_f32, Soa, SoaSources};
+use super::local::{Graded, LocalExpansion};
 use super::{Induced, Sources};
 use rayon::prelude::*;
 use std::sync::OnceLock;
@@ -62,43 +68,15 @@ impl MultiIndex {
         MI.get_or_init(|| MultiIndex::new(ORDER))
     }
     fn new(p: usize) -> MultiIndex {
-        let mut k = Vec::new();
-        let mut counts = Vec::new();
-        for n in 0..=p + 2 {
-            for a in (0..=n).rev() {
-                for b in (0..=n - a).rev() {
-                    k.push([a, b, n - a - b]);
-                }
-            }
-            counts.push(k.len());
-        }
+        let Graded {
+            k,
+            counts,
+            prev1,
+            prev2,
+            c1,
+            c2,
+        } = Graded::new(p + 2);
         let n_a = k.len();
-        let find = |q: [usize; 3]| k.iter().position(|v| *v == q).unwrap_or(n_a);
-        let mut prev1 = Vec::new();
-        let mut prev2 = Vec::new();
-        let mut c1 = Vec::new();
-        let mut c2 = Vec::new();
-        for kk in &k {
-            let mut p1 = [n_a; 3];
-            let mut p2 = [n_a; 3];
-            for i in 0..3 {
-                if kk[i] >= 1 {
-                    let mut q = *kk;
-                    q[i] -= 1;
-                    p1[i] = find(q);
-                }
-                if kk[i] >= 2 {
-                    let mut q = *kk;
-                    q[i] -= 2;
-                    p2[i] = find(q);
-                }
-            }
-            prev1.push(p1);
-            prev2.push(p2);
-            let n = (kk[0] + kk[1] + kk[2]) as f64;
-            c1.push(if n > 0.0 { (2.0 * n - 1.0) / n } else { 0.0 });
-            c2.push(if n > 0.0 { (n - 1.0) / n } else { 0.0 });
-        }
         let mut mi = MultiIndex {
             n_m: counts[p],
             n_u: counts[p + 1],
@@ -413,15 +391,24 @@ impl Tree {
     fn group(&self, g: &Cell, pts: &[[f64; 3]]) -> Vec<Induced> {
         let mut near = Vec::new();
         let mut far = Vec::new();
+        let mut local: Option<LocalExpansion> = None;
+        let n_u = MultiIndex::get().n_u;
         let mut stack = vec![0usize];
         while let Some(c) = stack.pop() {
             let cell = &self.cells[c];
             let d = dist(&cell.center, &g.center);
             let dt = d - g.radius;
-            let accepted = dt > 0.0
-                && cell.radius < self.theta * dt
-                && dt - cell.radius > GAUSS_CUTOFF * cell.sigma_max;
-            if accepted && cell.end - cell.start >= M2P_MIN {
+            let beyond_cores = dt - cell.radius > GAUSS_CUTOFF * cell.sigma_max;
+            let sources = cell.end - cell.start;
+            let accepted = dt > 0.0 && cell.radius < self.theta * dt && beyond_cores;
+            if beyond_cores
+                && cell.radius + g.radius < LOCAL_THETA * self.theta * d
+                && sources >= M2L_MIN
+            {
+                local
+                    .get_or_insert_with(|| LocalExpansion::new(g.center))
+                    .add_cell(&cell.center, &self.coef[c][..3 * n_u]);
+            } else if accepted && sources >= M2P_MIN {
                 far.push(c);
             } else if cell.children.is_empty() {
                 // A leaf, or a far cell of few sources (≤ LEAF: a leaf too), summed directly.
@@ -443,6 +430,9 @@ impl Tree {
             );
         }
         m2p(self, &far, pts, &mut out);
+        if let Some(l) = &local {
+            l.evaluate(pts, &mut out);
+        }
         out
     }
 }
@@ -453,6 +443,20 @@ impl Tree {
 /// θ = 0.4, tree time over direct time): 0.89 with every far cell expanded, 0.65 from 32,
 /// 0.55 from 64, 0.50 from 128, 0.61 from 256 sources; the error fell from 8e-5 to 3e-5.
 const M2P_MIN: usize = 128;
+
+/// Fewest sources for which a far cell enters the group's local expansion. A small cell is
+/// admitted close to a large group, where the local expansion (velocity to order 3, gradient
+/// to order 2) is least accurate: on the X-HALE wake (benches/xhale_step.rs' field, θ = 0.4,
+/// criterion r_c + r_g < θ·d) the gradient's error was 2.2e-4 from 8 sources, 2.0e-4 from 16,
+/// 3.5e-5 from 32 (relative RMS against the direct sum).
+const M2L_MIN: usize = 32;
+
+/// The local expansion's criterion r_c + r_g < LOCAL_THETA·θ·d. With 1 (θ = 0.4) the gradient's
+/// error on the particles bench's random field reached 3.9e-4 (N = 10⁴); with 0.75 at most 6.5e-5
+/// (N = 2·10³…2·10⁵), and 1.9e-5 on the X-HALE wake as without local expansions, for 9 % fewer
+/// instructions of the whole wake sum (callgrind, one thread: 2.10e9 against 2.31e9). A
+/// local order of 4 instead of 3 cost more than it saved (2.23e9 at 1, 2.30e9 at 0.75).
+const LOCAL_THETA: f64 = 0.75;
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
@@ -664,6 +668,7 @@ mod tests {
         let d = induced_direct(&x, src);
         let t = Tree::build(src, 0.25).induced(&x);
         let (eu, eg) = rel_rms(&d, &t);
+        println!("θ = 0.25, 3000 particles in a slab: u {eu:.2e}, ∇u {eg:.2e}");
         assert!(eu < 1e-4 && eg < 1e-4, "velocity error {eu}, gradient {eg}");
         // Other targets than the sources, and the same answer twice (bit-identical).
         let y: Vec<[f64; 3]> = x.iter().map(|p| [p[0] + 1e-3, p[1], p[2] - 2e-3]).collect();
@@ -679,20 +684,7 @@ mod tests {
     /// asserted > 20 for u and ∇u), and at r_c/d ≈ 0.06 the relative error is below 1e-5.
     #[test]
     fn expansion_converges() {
-        let x: Vec<[f64; 3]> = (0..40)
-            .map(|k| {
-                let f = k as f64;
-                [
-                    0.01 * (f * 1.3).sin(),
-                    0.01 * (f * 0.7).cos(),
-                    0.01 * (f * 0.37).sin(),
-                ]
-            })
-            .collect();
-        let alpha: Vec<[f64; 3]> = (0..40)
-            .map(|k| [1.0, (k as f64).sin(), -0.5 + 0.02 * k as f64])
-            .collect();
-        let sigma = vec![1e-4; 40];
+        let (x, alpha, sigma) = small_cell();
         let src = Sources {
             x: &x,
             alpha: &alpha,
@@ -708,6 +700,48 @@ mod tests {
         let (e1, e2) = (err(1.0), err(2.0));
         assert!(e1.0 / e2.0 > 20.0 && e1.1 / e2.1 > 20.0, "{e1:?} {e2:?}");
         assert!(e2.0 < 1e-5 && e2.1 < 1e-5, "{e2:?}");
+    }
+
+    /// A far cell's field as the local expansion about a target group's centre (M2L, then L2P
+    /// at each target) converges to the direct sum of its particles: doubling the distance
+    /// divides the error of u by about 2^(q+1) = 16 (local order q = 3) and of ∇u by about
+    /// 2^q = 8 (its expansion is u's derivative, one order lower), the cell's own truncation
+    /// falling faster (2^(p+1) = 32); asserted > 12 and > 6. At (r_c + r_g)/d ≈ 0.14 the errors
+    /// are 3e-5 and 1e-3 (asserted below 1e-4 and 2e-3): the gradient is the weaker part, which
+    /// is why small cells, admitted close to the group, are left to the direct sum (`M2L_MIN`).
+    #[test]
+    fn local_expansion_converges() {
+        let (x, alpha, sigma) = small_cell();
+        let src = Sources {
+            x: &x,
+            alpha: &alpha,
+            sigma: &sigma,
+        };
+        let tree = Tree::build(src, 0.2);
+        assert_eq!(tree.cells.len(), 1, "one cell");
+        let n_u = MultiIndex::get().n_u;
+        let err = |f: f64| {
+            let g = [0.08 * f, 0.05 * f, -0.07 * f];
+            let targets: Vec<[f64; 3]> = (0..20)
+                .map(|k| {
+                    let t = k as f64;
+                    [
+                        g[0] + 0.01 * (t * 0.9).cos(),
+                        g[1] + 0.01 * (t * 1.7).sin(),
+                        g[2] + 0.01 * (t * 0.4).cos(),
+                    ]
+                })
+                .collect();
+            let mut l = LocalExpansion::new(g);
+            l.add_cell(&tree.cells[0].center, &tree.coef[0][..3 * n_u]);
+            let mut out = vec![Induced::default(); targets.len()];
+            l.evaluate(&targets, &mut out);
+            rel_rms(&induced_direct(&targets, src), &out)
+        };
+        let (e1, e2) = (err(1.0), err(2.0));
+        println!("local expansion error at d, 2d: {e1:?} {e2:?}");
+        assert!(e1.0 / e2.0 > 12.0 && e1.1 / e2.1 > 6.0, "{e1:?} {e2:?}");
+        assert!(e2.0 < 1e-4 && e2.1 < 2e-3, "{e2:?}");
     }
 
     /// The moments of every internal cell, shifted up from its children (M2M), equal the
@@ -743,6 +777,25 @@ mod tests {
             moments[ci] = shifted;
         }
         assert!(internal >= 3, "only {internal} internal cells");
+    }
+
+    /// 40 particles within 1 cm of the origin (one leaf), thin cores: positions, strengths, σ.
+    #[allow(clippy::type_complexity)]
+    fn small_cell() -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<f64>) {
+        let x = (0..40)
+            .map(|k| {
+                let f = k as f64;
+                [
+                    0.01 * (f * 1.3).sin(),
+                    0.01 * (f * 0.7).cos(),
+                    0.01 * (f * 0.37).sin(),
+                ]
+            })
+            .collect();
+        let alpha = (0..40)
+            .map(|k| [1.0, (k as f64).sin(), -0.5 + 0.02 * k as f64])
+            .collect();
+        (x, alpha, vec![1e-4; 40])
     }
 
     /// Reproducible uniform numbers in [−½, ½) (a 64-bit LCG) for the random fields.
