@@ -34,6 +34,8 @@ const N_G: usize = count(LOCAL_ORDER - 1);
 /// bounds check.
 const N_BIG: usize = count(super::tree::ORDER + 1 + LOCAL_ORDER);
 const A_SLOTS: usize = N_BIG.next_power_of_two();
+/// Cells per M2L pass, one per vector lane.
+const CL: usize = 4;
 
 /// Multi-indices |k| ≤ n in graded order, with the links of the a_k recurrence
 /// |k|·R²·a_k = (2|k| − 1)·Σ_i R_i·a_{k−e_i} − (|k| − 1)·Σ_i a_{k−2e_i} (see `tree.rs`).
@@ -99,18 +101,43 @@ impl Graded {
         self.k.iter().position(|v| *v == q)
     }
 
-    /// a_k(r) for every k, into `a` (the slots from `k.len()` on stay zero).
+    /// s!·a_s(r) for every s and each of [`CL`] lanes (`fact` = s!; the slots from `k.len()`
+    /// on stay zero), by the recurrence, all lanes at once.
     #[inline(always)]
-    fn a_values(&self, r: &[f64; 3], a: &mut [f64; A_SLOTS]) {
-        let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-        let ir2 = 1.0 / r2;
-        a[0] = ir2.sqrt();
-        for j in 1..self.k.len() {
-            let (p1, p2) = (self.prev1[j], self.prev2[j]);
-            let s1 = r[0] * a[p1[0]] + r[1] * a[p1[1]] + r[2] * a[p1[2]];
-            let s2 = a[p2[0]] + a[p2[1]] + a[p2[2]];
-            a[j] = (self.c1[j] * s1 - self.c2[j] * s2) * ir2;
+    fn a_lanes<const F: bool>(
+        &self,
+        r: &[[f64; CL]; 3],
+        fact: &[f64; A_SLOTS],
+    ) -> [[f64; CL]; A_SLOTS] {
+        let mut a = [[0.0; CL]; A_SLOTS];
+        let mut ir2 = [0.0; CL];
+        for l in 0..CL {
+            let r2 = fma::<F>(
+                r[0][l],
+                r[0][l],
+                fma::<F>(r[1][l], r[1][l], r[2][l] * r[2][l]),
+            );
+            ir2[l] = 1.0 / r2;
+            a[0][l] = ir2[l].sqrt();
         }
+        for j in 1..self.k.len() {
+            let (p1, p2, c1, c2) = (self.prev1[j], self.prev2[j], self.c1[j], self.c2[j]);
+            let (x0, x1, x2) = (a[p1[0]], a[p1[1]], a[p1[2]]);
+            let (y0, y1, y2) = (a[p2[0]], a[p2[1]], a[p2[2]]);
+            let mut aj = [0.0; CL];
+            for l in 0..CL {
+                let s1 = fma::<F>(r[0][l], x0[l], fma::<F>(r[1][l], x1[l], r[2][l] * x2[l]));
+                let s2 = y0[l] + y1[l] + y2[l];
+                aj[l] = fma::<F>(c1, s1, -c2 * s2) * ir2[l];
+            }
+            a[j] = aj;
+        }
+        for (a, f) in a.iter_mut().zip(fact) {
+            for v in a.iter_mut() {
+                *v *= f;
+            }
+        }
+        a
     }
 }
 
@@ -204,73 +231,71 @@ impl LocalExpansion {
         }
     }
 
-    /// Add the field of a cell centred at `c` with coefficients U (`cu`: 3·j + i, |j| ≤ p + 1).
-    pub fn add_cell(&mut self, c: &[f64; 3], cu: &[f64]) {
+    /// Add the fields of the cells `cells` (centre, coefficients U at 3·j + i, |j| ≤ p + 1).
+    pub fn add_cells(&mut self, cells: &[([f64; 3], &[f64])]) {
         #[cfg(target_arch = "x86_64")]
         {
             if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
                 // SAFETY: the CPU has the features the function is compiled for.
-                return unsafe { self.add_cell_avx2(c, cu) };
+                return unsafe { self.add_cells_avx2(cells) };
             }
         }
         #[cfg(target_arch = "aarch64")]
         {
             // FMA is part of the aarch64 base ISA.
-            return self.add_cell_gen::<true>(c, cu);
+            return self.add_cells_gen::<true>(cells);
         }
         #[allow(unreachable_code)]
-        self.add_cell_gen::<false>(c, cu)
+        self.add_cells_gen::<false>(cells)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn add_cell_avx2(&mut self, c: &[f64; 3], cu: &[f64]) {
-        self.add_cell_gen::<true>(c, cu)
+    unsafe fn add_cells_avx2(&mut self, cells: &[([f64; 3], &[f64])]) {
+        self.add_cells_gen::<true>(cells)
     }
 
-    /// The M2L: s!·a_s(R0) for |s| ≤ p + 1 + q, then L_{m,i} += (1/m!)·Σ_j (s!·a_s)·(U_{j,i}/j!)
-    /// with s = j + m, the sums over j in four interleaved partial sums per component (added in
-    /// a fixed order), fixed-size so that they compile to vector instructions.
+    /// The M2L, [`CL`] cells at a time, one per lane: s!·a_s(R0) for |s| ≤ p + 1 + q, then
+    /// L_{m,i} += (1/m!)·Σ_j (s!·a_s)·(U_{j,i}/j!) with s = j + m; the lanes (absent cells
+    /// have zero coefficients) are added in lane order at the end of each chunk.
     #[inline(always)]
-    fn add_cell_gen<const F: bool>(&mut self, c: &[f64; 3], cu: &[f64]) {
+    fn add_cells_gen<const F: bool>(&mut self, cells: &[([f64; 3], &[f64])]) {
         let tb = Tables::get();
-        let r0 = [
-            self.centre[0] - c[0],
-            self.centre[1] - c[1],
-            self.centre[2] - c[2],
-        ];
-        let mut a = [0.0; A_SLOTS];
-        tb.big.a_values(&r0, &mut a);
-        for (a, f) in a.iter_mut().zip(&tb.fact) {
-            *a *= f;
-        }
-        let mut ut = [[0.0; N_U]; 3];
-        for (j, (u, f)) in cu[..3 * N_U]
-            .chunks_exact(3)
-            .zip(&tb.inv_fact_j)
-            .enumerate()
-        {
-            for i in 0..3 {
-                ut[i][j] = u[i] * f;
-            }
-        }
-        let mut t = [0.0; N_U];
-        for (m, idx) in tb.idx.iter().enumerate() {
-            for j in 0..N_U {
-                t[j] = a[idx[j] as usize & (A_SLOTS - 1)];
-            }
-            const { assert!(N_U.is_multiple_of(4)) };
-            let mut acc = [[0.0; 4]; 3];
-            for (tb4, j4) in t.chunks_exact(4).zip((0..N_U).step_by(4)) {
-                for (acc, ui) in acc.iter_mut().zip(&ut) {
-                    for (l, a) in acc.iter_mut().enumerate() {
-                        *a = fma::<F>(tb4[l], ui[j4 + l], *a);
+        for chunk in cells.chunks(CL) {
+            let mut r = [[0.0; CL]; 3];
+            let mut ut = [[[0.0; CL]; N_U]; 3];
+            for l in 0..CL {
+                let (c, cu) = chunk[l.min(chunk.len() - 1)];
+                for i in 0..3 {
+                    r[i][l] = self.centre[i] - c[i];
+                }
+                if l < chunk.len() {
+                    for (j, (u, f)) in cu[..3 * N_U]
+                        .chunks_exact(3)
+                        .zip(&tb.inv_fact_j)
+                        .enumerate()
+                    {
+                        for i in 0..3 {
+                            ut[i][j][l] = u[i] * f;
+                        }
                     }
                 }
             }
-            for (i, acc) in acc.iter().enumerate() {
-                let s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-                self.l[3 * m + i] = fma::<F>(tb.inv_fact_m[m], s, self.l[3 * m + i]);
+            let a = tb.big.a_lanes::<F>(&r, &tb.fact);
+            for (m, idx) in tb.idx.iter().enumerate() {
+                let mut acc = [[0.0; CL]; 3];
+                for (j, &s) in idx.iter().enumerate() {
+                    let aj = a[s as usize & (A_SLOTS - 1)];
+                    for i in 0..3 {
+                        for l in 0..CL {
+                            acc[i][l] = fma::<F>(aj[l], ut[i][j][l], acc[i][l]);
+                        }
+                    }
+                }
+                for (i, acc) in acc.iter().enumerate() {
+                    let s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+                    self.l[3 * m + i] = fma::<F>(tb.inv_fact_m[m], s, self.l[3 * m + i]);
+                }
             }
         }
     }

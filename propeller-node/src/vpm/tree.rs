@@ -391,8 +391,7 @@ impl Tree {
     fn group(&self, g: &Cell, pts: &[[f64; 3]]) -> Vec<Induced> {
         let mut near = Vec::new();
         let mut far = Vec::new();
-        let mut local: Option<LocalExpansion> = None;
-        let n_u = MultiIndex::get().n_u;
+        let mut local = Vec::new();
         let mut stack = vec![0usize];
         while let Some(c) = stack.pop() {
             let cell = &self.cells[c];
@@ -405,9 +404,7 @@ impl Tree {
                 && cell.radius + g.radius < LOCAL_THETA * self.theta * d
                 && sources >= M2L_MIN
             {
-                local
-                    .get_or_insert_with(|| LocalExpansion::new(g.center))
-                    .add_cell(&cell.center, &self.coef[c][..3 * n_u]);
+                local.push(c);
             } else if accepted && sources >= M2P_MIN {
                 far.push(c);
             } else if cell.children.is_empty() {
@@ -430,7 +427,14 @@ impl Tree {
             );
         }
         m2p(self, &far, pts, &mut out);
-        if let Some(l) = &local {
+        if !local.is_empty() {
+            let n_u = MultiIndex::get().n_u;
+            let cells: Vec<([f64; 3], &[f64])> = local
+                .iter()
+                .map(|&c| (self.cells[c].center, &self.coef[c][..3 * n_u]))
+                .collect();
+            let mut l = LocalExpansion::new(g.center);
+            l.add_cells(&cells);
             l.evaluate(pts, &mut out);
         }
         out
@@ -733,7 +737,7 @@ mod tests {
                 })
                 .collect();
             let mut l = LocalExpansion::new(g);
-            l.add_cell(&tree.cells[0].center, &tree.coef[0][..3 * n_u]);
+            l.add_cells(&[(tree.cells[0].center, &tree.coef[0][..3 * n_u])]);
             let mut out = vec![Induced::default(); targets.len()];
             l.evaluate(&targets, &mut out);
             rel_rms(&induced_direct(&targets, src), &out)
