@@ -452,14 +452,17 @@ const M2P_MIN: usize = 128;
 /// admitted close to a large group, where the local expansion (velocity to order 3, gradient
 /// to order 2) is least accurate: on the X-HALE wake (benches/xhale_step.rs' field, θ = 0.4,
 /// criterion r_c + r_g < θ·d) the gradient's error was 2.2e-4 from 8 sources, 2.0e-4 from 16,
-/// 3.5e-5 from 32 (relative RMS against the direct sum).
+/// 3.5e-5 from 32 (relative RMS against the direct sum). With the criterion of
+/// [`LOCAL_THETA`], 16 sources saved nothing (2.040e9 against 2.037e9 instructions) and let the
+/// random field's gradient error reach 1.1e-4 (N = 5·10⁴).
 const M2L_MIN: usize = 32;
 
 /// The local expansion's criterion r_c + r_g < LOCAL_THETA·θ·d. With 1 (θ = 0.4) the gradient's
 /// error on the particles bench's random field reached 3.9e-4 (N = 10⁴); with 0.75 at most 6.5e-5
 /// (N = 2·10³…2·10⁵), and 1.9e-5 on the X-HALE wake as without local expansions, for 9 % fewer
-/// instructions of the whole wake sum (callgrind, one thread: 2.10e9 against 2.31e9). A
-/// local order of 4 instead of 3 cost more than it saved (2.23e9 at 1, 2.30e9 at 0.75).
+/// instructions of the whole wake sum (callgrind, one thread: 2.10e9 against 2.31e9; 2.04e9 with
+/// the M2L in lanes). A local order of 4 instead of 3 cost more than it saved (2.23e9 at 1,
+/// 2.30e9 at 0.75, both before the lanes).
 const LOCAL_THETA: f64 = 0.75;
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
