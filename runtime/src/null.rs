@@ -5,8 +5,9 @@
 //!
 //! Config: `nodes = N` (beam node count, default 17), `hubs = H` (default 1),
 //! `fail_at_step = K` (answer step K with an error: fault tests), `sleep_at_step = K`
-//! with `sleep_s = S` (stall: timeout tests), `exit_at_step = K` (die: fault tests), `panic_at_step = K` (a bug in a model: fault tests),
-//! `nan_at_step = K` (emit a NaN load: refusal tests), `step_sleep_s = S` (every step),
+//! with `sleep_s = S` (stall: timeout tests), `exit_at_step = K` (die: fault tests),
+//! `panic_at_step = K` (a bug in a model: fault tests), `nan_at_step = K` (emit a NaN load:
+//! refusal tests), `step_sleep_s = S` (every step),
 //! `mismatch_nodes = N` (claim a wrong mesh size).
 
 use schemas::component::{Component, ComponentError, StepOutput};

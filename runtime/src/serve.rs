@@ -15,8 +15,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use zenoh::qos::CongestionControl;
 use zenoh::query::Query;
-use zenoh::sample::Sample;
-use zenoh::sample::SampleKind;
+use zenoh::sample::{Sample, SampleKind};
 use zenoh::Wait;
 
 /// Name of the machine this process runs on.

@@ -49,6 +49,8 @@ pub(super) struct Graded {
     /// (2|k| − 1)/|k| and (|k| − 1)/|k|.
     pub c1: Vec<f64>,
     pub c2: Vec<f64>,
+    /// Monomials: d^k = d^parent·d_axis, axis the first i with k_i ≥ 1 (k = 0: unused).
+    pub mono: Vec<(usize, usize)>,
 }
 
 impl Graded {
@@ -87,6 +89,14 @@ impl Graded {
             c1.push(if n > 0.0 { (2.0 * n - 1.0) / n } else { 0.0 });
             c2.push(if n > 0.0 { (n - 1.0) / n } else { 0.0 });
         }
+        let mono = k
+            .iter()
+            .zip(&prev1)
+            .map(|(kk, p1)| {
+                let axis = (0..3).find(|&i| kk[i] >= 1).unwrap_or(0);
+                (p1[axis], axis)
+            })
+            .collect();
         Graded {
             k,
             counts,
@@ -94,6 +104,7 @@ impl Graded {
             prev2,
             c1,
             c2,
+            mono,
         }
     }
 
@@ -101,22 +112,17 @@ impl Graded {
         self.k.iter().position(|v| *v == q)
     }
 
-    /// s!·a_s(r) for every s and each of [`CL`] lanes (`fact` = s!; the slots from `k.len()`
-    /// on stay zero), by the recurrence, all lanes at once.
+    /// a_k(r) for every k and each of `L` lanes, into `a[..k.len()]` (the slot `k.len()`, where
+    /// absent links point, must be zero), by the recurrence, all lanes at once.
     #[inline(always)]
-    fn a_lanes<const F: bool>(
+    pub fn derivatives<const F: bool, const L: usize>(
         &self,
-        r: &[[f64; CL]; 3],
-        fact: &[f64; A_SLOTS],
-    ) -> [[f64; CL]; A_SLOTS] {
-        let mut a = [[0.0; CL]; A_SLOTS];
-        let mut ir2 = [0.0; CL];
-        for l in 0..CL {
-            let r2 = fma::<F>(
-                r[0][l],
-                r[0][l],
-                fma::<F>(r[1][l], r[1][l], r[2][l] * r[2][l]),
-            );
+        r: &[[f64; L]; 3],
+        a: &mut [[f64; L]],
+    ) {
+        let mut ir2 = [0.0; L];
+        for l in 0..L {
+            let r2 = r[0][l] * r[0][l] + r[1][l] * r[1][l] + r[2][l] * r[2][l];
             ir2[l] = 1.0 / r2;
             a[0][l] = ir2[l].sqrt();
         }
@@ -124,20 +130,14 @@ impl Graded {
             let (p1, p2, c1, c2) = (self.prev1[j], self.prev2[j], self.c1[j], self.c2[j]);
             let (x0, x1, x2) = (a[p1[0]], a[p1[1]], a[p1[2]]);
             let (y0, y1, y2) = (a[p2[0]], a[p2[1]], a[p2[2]]);
-            let mut aj = [0.0; CL];
-            for l in 0..CL {
+            let mut aj = [0.0; L];
+            for l in 0..L {
                 let s1 = fma::<F>(r[0][l], x0[l], fma::<F>(r[1][l], x1[l], r[2][l] * x2[l]));
                 let s2 = y0[l] + y1[l] + y2[l];
                 aj[l] = fma::<F>(c1, s1, -c2 * s2) * ir2[l];
             }
             a[j] = aj;
         }
-        for (a, f) in a.iter_mut().zip(fact) {
-            for v in a.iter_mut() {
-                *v *= f;
-            }
-        }
-        a
     }
 }
 
@@ -153,8 +153,6 @@ struct Tables {
     fact: [f64; A_SLOTS],
     inv_fact_j: [f64; N_U],
     inv_fact_m: [f64; N_L],
-    /// Monomials: m = parent + e_axis for m ≥ 1 (graded order: the parent comes first).
-    mono: [(usize, usize); N_L],
     /// Per m (|m| < q) and l: the index of m + e_l and m_l + 1.
     grad: [[(usize, f64); 3]; N_G],
 }
@@ -187,16 +185,6 @@ impl Tables {
         for (f, k) in fs.iter_mut().zip(&big.k) {
             *f = fact(k);
         }
-        let mono = std::array::from_fn(|mi| {
-            if mi == 0 {
-                return (0, 0);
-            }
-            let m = big.k[mi];
-            let axis = (0..3).find(|&i| m[i] > 0).expect("|m| ≥ 1");
-            let mut parent = m;
-            parent[axis] -= 1;
-            (big.index(parent).expect("lower order"), axis)
-        });
         let grad = std::array::from_fn(|mi| {
             let m = big.k[mi];
             std::array::from_fn(|l| {
@@ -210,7 +198,6 @@ impl Tables {
             inv_fact_m: std::array::from_fn(|m| 1.0 / fact(&big.k[m])),
             fact: fs,
             idx,
-            mono,
             grad,
             big,
         }
@@ -281,7 +268,13 @@ impl LocalExpansion {
                     }
                 }
             }
-            let a = tb.big.a_lanes::<F>(&r, &tb.fact);
+            let mut a = [[0.0; CL]; A_SLOTS];
+            tb.big.derivatives::<F, CL>(&r, &mut a);
+            for (a, f) in a.iter_mut().zip(&tb.fact) {
+                for v in a.iter_mut() {
+                    *v *= f;
+                }
+            }
             for (m, idx) in tb.idx.iter().enumerate() {
                 let mut acc = [[0.0; CL]; 3];
                 for (j, &s) in idx.iter().enumerate() {
@@ -320,7 +313,7 @@ impl LocalExpansion {
                 self.centre[2] - x[2],
             ];
             pw[0] = 1.0;
-            for (m, &(parent, axis)) in tb.mono.iter().enumerate().skip(1) {
+            for (m, &(parent, axis)) in tb.big.mono[..N_L].iter().enumerate().skip(1) {
                 pw[m] = pw[parent] * d[axis];
             }
             let mut u = [0.0; 3];

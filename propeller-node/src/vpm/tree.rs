@@ -46,13 +46,9 @@ struct MultiIndex {
     n_m: usize,
     n_u: usize,
     n_a: usize,
-    k: Vec<[usize; 3]>,
-    /// Index of k − e_i and of k − 2e_i (n_a, a zero slot, when absent).
-    prev1: Vec<[usize; 3]>,
-    prev2: Vec<[usize; 3]>,
-    /// (2|k| − 1)/|k| and (|k| − 1)/|k|.
-    c1: Vec<f64>,
-    c2: Vec<f64>,
+    /// The multi-indices, the recurrence's links and the monomials' (absent links point at
+    /// the zero slot n_a).
+    graded: Graded,
     /// The linear map from a cell's moments to its U and W coefficients, as terms
     /// `out[o] += c·m[s]` in the order they are summed (`m` flattened as 3·index + n, with a
     /// zero slot at 3·n_m for moments that do not exist).
@@ -68,24 +64,12 @@ impl MultiIndex {
         MI.get_or_init(|| MultiIndex::new(ORDER))
     }
     fn new(p: usize) -> MultiIndex {
-        let Graded {
-            k,
-            counts,
-            prev1,
-            prev2,
-            c1,
-            c2,
-        } = Graded::new(p + 2);
-        let n_a = k.len();
+        let graded = Graded::new(p + 2);
         let mut mi = MultiIndex {
-            n_m: counts[p],
-            n_u: counts[p + 1],
-            n_a,
-            k,
-            prev1,
-            prev2,
-            c1,
-            c2,
+            n_m: graded.counts[p],
+            n_u: graded.counts[p + 1],
+            n_a: graded.k.len(),
+            graded,
             coef_terms: Vec::new(),
             shift_terms: Vec::new(),
         };
@@ -102,10 +86,10 @@ impl MultiIndex {
         };
         (0..self.n_m)
             .map(|ki| {
-                let k = self.k[ki];
+                let k = self.graded.k[ki];
                 let mut terms = Vec::new();
                 for ji in 0..self.n_m {
-                    let j = self.k[ji];
+                    let j = self.graded.k[ji];
                     if (0..3).any(|i| j[i] > k[i]) {
                         continue;
                     }
@@ -145,7 +129,7 @@ impl MultiIndex {
         };
         let mut terms = Vec::new();
         for j in 0..self.n_a {
-            let k = self.k[j];
+            let k = self.graded.k[j];
             let ki = [k[0] as isize, k[1] as isize, k[2] as isize];
             for i in 0..3 {
                 for mm in 0..3 {
@@ -178,7 +162,7 @@ impl MultiIndex {
         terms
     }
     fn index(&self, q: [usize; 3]) -> Option<usize> {
-        self.k.iter().position(|v| *v == q)
+        self.graded.index(q)
     }
 }
 
@@ -493,13 +477,12 @@ fn leaf_moments(c: &Cell, s: &SoaSources) -> Vec<f64> {
     m
 }
 
-/// d^k for |k| ≤ p: d^k = d^(k − e_i)·d_i for the first i with k_i ≥ 1.
+/// d^k for |k| ≤ p (see [`Graded::mono`]).
 fn powers(d: &[f64; 3], pw: &mut [f64]) {
     let mi = MultiIndex::get();
     pw[0] = 1.0;
-    for j in 1..mi.n_m {
-        let i = (0..3).find(|&i| mi.k[j][i] >= 1).unwrap_or(0);
-        pw[j] = pw[mi.prev1[j][i]] * d[i];
+    for (j, &(parent, i)) in mi.graded.mono[..mi.n_m].iter().enumerate().skip(1) {
+        pw[j] = pw[parent] * d[i];
     }
 }
 
@@ -567,26 +550,7 @@ fn m2p_gen<const F: bool>(tree: &Tree, far: &[usize], pts: &[[f64; 3]], out: &mu
                     r[i][l] = t[i][l] - cell.center[i];
                 }
             }
-            let mut ir2 = [0.0; TL];
-            let mut a0 = [0.0; TL];
-            for l in 0..TL {
-                let r2 = r[0][l] * r[0][l] + r[1][l] * r[1][l] + r[2][l] * r[2][l];
-                ir2[l] = 1.0 / r2;
-                a0[l] = ir2[l].sqrt();
-            }
-            a[0] = a0;
-            for j in 1..na {
-                let (p1, p2, c1, c2) = (mi.prev1[j], mi.prev2[j], mi.c1[j], mi.c2[j]);
-                let (x0, x1, x2) = (a[p1[0]], a[p1[1]], a[p1[2]]);
-                let (y0, y1, y2) = (a[p2[0]], a[p2[1]], a[p2[2]]);
-                let mut aj = [0.0; TL];
-                for l in 0..TL {
-                    let s1 = fma::<F>(r[0][l], x0[l], fma::<F>(r[1][l], x1[l], r[2][l] * x2[l]));
-                    let s2 = y0[l] + y1[l] + y2[l];
-                    aj[l] = fma::<F>(c1, s1, -c2 * s2) * ir2[l];
-                }
-                a[j] = aj;
-            }
+            mi.graded.derivatives::<F, TL>(&r, &mut a);
             for (j, k) in cu.chunks_exact(3).enumerate() {
                 let aj = a[j];
                 for i in 0..3 {
