@@ -19,8 +19,9 @@ use super::kernel::fma;
 use super::Induced;
 use std::sync::OnceLock;
 
-/// Order q of the velocity's local expansion (the gradient's is q − 1).
-pub const LOCAL_ORDER: usize = 3;
+/// Order q of the velocity's local expansion (the gradient's is q − 1): 4, since large target
+/// cells take local expansions (see `LOCAL_THETA` in `tree.rs`).
+pub const LOCAL_ORDER: usize = 4;
 
 /// Multi-indices with |k| ≤ n.
 const fn count(n: usize) -> usize {

@@ -1,6 +1,7 @@
-//! Treecode for the velocity and velocity gradient of N particles in O(N log N): an octree over
-//! the sources with Cartesian multipoles of order p, traversed once per *group* of targets
-//! (the leaves of an octree over the targets), near field by the vectorised direct kernel.
+//! Treecode for the velocity and velocity gradient of N particles in O(N log N): a binary tree
+//! over the sources with Cartesian multipoles of order p, a binary tree over the targets, and a
+//! traversal of the one against the other (far cells enter the local expansion of the largest
+//! target cell they are far enough from), near field by the vectorised direct kernel.
 //!
 //! Expansion (Taylor of the vector potential ψ = Σ_p G(x − x_p)·α_p, G = 1/(4π|R|), about the
 //! cell centre c; u = ∇ × ψ gives eq. 6 with the singular kernel, eq. 7):
@@ -11,14 +12,26 @@
 //!   U_{j,i} = −(1/4π)·Σ_{m,n} ε_imn·j_m·M_{j−e_m,n},
 //!   W_{j,il} = (1/4π)·Σ_{m,n} ε_imn·j_m·(j_l − δ_ml)·M_{j−e_m−e_l,n},
 //! precomputed per cell, the moments of a leaf from its sources and of every other cell by
-//! shifting its children's (M2M). For a target group of radius r_g at centre distance d, a cell
-//! beyond the Gaussian cores (d − r_g − r_c > 6σ_max: the regularisation is 1 to 1e-7 there)
-//! - enters the group's local expansion (`local.rs`: one M2L per cell and group, evaluated at
-//!   every target) when r_c + r_g < 0.75·θ·d ([`LOCAL_THETA`]) and it holds at least
-//!   [`M2L_MIN`] sources;
-//! - else is expanded at each target (M2P) when r_c < θ·(d − r_g) (every target sees it under θ)
-//!   and it holds at least [`M2P_MIN`] sources;
-//! - else is opened; leaves (and accepted cells of fewer sources) are summed directly.
+//! shifting its children's (M2M). The traversal starts with the root of each tree; a source
+//! cell beyond the Gaussian cores of a target cell of radius r_g at centre distance d
+//! (d − r_g − r_c > 6σ_max: the regularisation is 1 to 1e-7 there)
+//! - enters the target cell's local expansion (`local.rs`: one M2L per pair of cells, evaluated
+//!   at every target of the target cell) when r_c + r_g < 0.8·θ·d ([`LOCAL_THETA`]) and it holds
+//!   at least [`M2L_MIN`] sources;
+//! - else, at an internal target cell, is handed to its children if it is a leaf or no larger
+//!   than the target cell, and is opened otherwise;
+//! - else, at a target leaf (a *group*), is expanded at each target (M2P) when r_c < θ·(d − r_g)
+//!   (every target sees it under θ) and it holds at least [`M2P_MIN`] sources, or is opened;
+//!   source leaves (and accepted cells of fewer sources) are summed directly.
+//!
+//! A target's field is its group's direct and M2P sums, then the local expansions of the
+//! group's ancestors from the root down and its own. The trees bisect each cell at the median
+//! along its bounding box's longest side (an octree's cells over a wake, a sheet of particles,
+//! were mostly near-empty, so that the direct sums ran on a few sources per call) and expand
+//! about the box's middle. Measured on the X-HALE wake (benches/xhale_step.rs' field, θ = 0.4,
+//! one thread, callgrind): 1.16e9 instructions against 2.04e9 for the octrees with one
+//! traversal per target group, at a smaller error (u 1.6e-5 against 2.6e-5, ∇u 1.3e-5 against
+//! 1.9e-5).
 //!
 //! Each target's sum runs in a fixed order: results are bit-identical run to run.
 
@@ -28,9 +41,11 @@ use super::{Induced, Sources};
 use rayon::prelude::*;
 use std::sync::OnceLock;
 
-/// Sources per leaf.
+/// Most sources per leaf. On the X-HALE wake (see the module doc; θ = 0.4, local criterion
+/// 0.9·θ) 128 sources per leaf and 64 targets per group cost 1.10e9 instructions, 256 and 128
+/// 1.13e9, 64 and 64 1.15e9, 64 and 32 1.22e9.
 const LEAF: usize = 128;
-/// Targets per group.
+/// Most targets per group.
 const GROUP: usize = 64;
 const MAX_DEPTH: usize = 40;
 /// Multipole order p.
@@ -177,114 +192,80 @@ struct Cell {
     children: Vec<usize>,
 }
 
-/// An octree over points: cells, and the points' permutation into tree order.
-fn octree(x: &[[f64; 3]], leaf: usize) -> (Vec<Cell>, Vec<usize>) {
+/// A binary tree over points by median bisection along the longest side of each cell's
+/// bounding box: leaves of LEAF/2 to LEAF points (a multiple of eight on the left of every
+/// split), centres at the boxes' middles.
+fn kdtree(x: &[[f64; 3]], leaf: usize) -> (Vec<Cell>, Vec<usize>) {
     let n = x.len();
     let mut idx: Vec<usize> = (0..n).collect();
     let mut cells = Vec::new();
-    if n == 0 {
-        return (cells, idx);
+    if n > 0 {
+        bisect(&mut cells, &mut idx, 0, n, x, leaf, 0);
     }
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in x {
-        for i in 0..3 {
-            lo[i] = lo[i].min(p[i]);
-            hi[i] = hi[i].max(p[i]);
-        }
-    }
-    let center = [
-        0.5 * (lo[0] + hi[0]),
-        0.5 * (lo[1] + hi[1]),
-        0.5 * (lo[2] + hi[2]),
-    ];
-    let half = (0..3).map(|i| 0.5 * (hi[i] - lo[i])).fold(0.0f64, f64::max) * 1.000001 + 1e-12;
-    split(&mut cells, &mut idx, 0, n, center, half, 0, x, leaf);
     for c in cells.iter_mut() {
-        let mut r: f64 = 0.0;
-        for &i in &idx[c.start..c.end] {
-            let d = [
-                x[i][0] - c.center[0],
-                x[i][1] - c.center[1],
-                x[i][2] - c.center[2],
-            ];
-            r = r.max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
-        }
-        c.radius = r;
+        let (lo, hi) = bounds(x, &idx[c.start..c.end]);
+        c.center = [
+            0.5 * (lo[0] + hi[0]),
+            0.5 * (lo[1] + hi[1]),
+            0.5 * (lo[2] + hi[2]),
+        ];
+        c.radius = idx[c.start..c.end]
+            .iter()
+            .map(|&i| dist(&x[i], &c.center))
+            .fold(0.0, f64::max);
     }
     (cells, idx)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn split(
+fn bounds(x: &[[f64; 3]], idx: &[usize]) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for &i in idx {
+        for k in 0..3 {
+            lo[k] = lo[k].min(x[i][k]);
+            hi[k] = hi[k].max(x[i][k]);
+        }
+    }
+    (lo, hi)
+}
+
+fn bisect(
     cells: &mut Vec<Cell>,
     idx: &mut [usize],
     start: usize,
     end: usize,
-    center: [f64; 3],
-    half: f64,
-    depth: usize,
     x: &[[f64; 3]],
     leaf: usize,
+    depth: usize,
 ) -> usize {
     let me = cells.len();
     cells.push(Cell {
-        center,
+        center: [0.0; 3],
         radius: 0.0,
         sigma_max: 0.0,
         start,
         end,
         children: Vec::new(),
     });
-    if end - start <= leaf || depth >= MAX_DEPTH {
+    let n = end - start;
+    if n <= leaf || depth >= MAX_DEPTH {
         return me;
     }
-    let slice = &mut idx[start..end];
-    let oct = |p: &[f64; 3]| {
-        (usize::from(p[0] > center[0]))
-            | (usize::from(p[1] > center[1]) << 1)
-            | (usize::from(p[2] > center[2]) << 2)
-    };
-    // Stable by octant, so the order is a function of the input alone.
-    slice.sort_by_key(|&i| oct(&x[i]));
-    let mut bounds = [0usize; 9];
-    let mut k = 0;
-    for (o, b) in bounds.iter_mut().enumerate().take(8) {
-        *b = k;
-        while k < slice.len() && oct(&x[slice[k]]) == o {
-            k += 1;
-        }
-    }
-    bounds[8] = slice.len();
-    let h2 = 0.5 * half;
-    let mut children = Vec::new();
-    for o in 0..8 {
-        let (a, b) = (bounds[o], bounds[o + 1]);
-        if a == b {
-            continue;
-        }
-        let c = [
-            center[0] + if o & 1 != 0 { h2 } else { -h2 },
-            center[1] + if o & 2 != 0 { h2 } else { -h2 },
-            center[2] + if o & 4 != 0 { h2 } else { -h2 },
-        ];
-        children.push(split(
-            cells,
-            idx,
-            start + a,
-            start + b,
-            c,
-            h2,
-            depth + 1,
-            x,
-            leaf,
-        ));
-    }
-    cells[me].children = children;
+    let (lo, hi) = bounds(x, &idx[start..end]);
+    let axis = (0..3)
+        .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
+        .unwrap_or(0);
+    // Sorted by the coordinate, ties by index: the order is a function of the input alone.
+    idx[start..end].sort_by(|&a, &b| x[a][axis].total_cmp(&x[b][axis]).then(a.cmp(&b)));
+    let half = (n / 2).div_ceil(8) * 8;
+    let mid = start + half.min(n - 1);
+    let a = bisect(cells, idx, start, mid, x, leaf, depth + 1);
+    let b = bisect(cells, idx, mid, end, x, leaf, depth + 1);
+    cells[me].children = vec![a, b];
     me
 }
 
-/// An octree over a set of sources with their multipole coefficients.
+/// A binary tree over a set of sources with their multipole coefficients.
 #[derive(Debug, Clone)]
 pub struct Tree {
     cells: Vec<Cell>,
@@ -304,7 +285,7 @@ impl Tree {
 
     /// Build the tree over sources already in structure-of-arrays form.
     pub fn build_soa(src: SoaSources, theta: f64) -> Tree {
-        let (mut cells, idx) = octree(&src.points(), LEAF);
+        let (mut cells, idx) = kdtree(&src.points(), LEAF);
         let soa = src.permute(&idx);
         for c in cells.iter_mut() {
             c.sigma_max = soa.is[c.start..c.end]
@@ -348,48 +329,65 @@ impl Tree {
         self.induced(std::slice::from_ref(x))[0]
     }
 
-    /// Velocity and gradient at every target (rayon over target groups).
+    /// Velocity and gradient at every target: a traversal of a tree over the targets against
+    /// the source tree (rayon over target subtrees).
     pub fn induced(&self, targets: &[[f64; 3]]) -> Vec<Induced> {
         let mut out = vec![Induced::default(); targets.len()];
         if self.cells.is_empty() || targets.is_empty() {
             return out;
         }
-        let (tcells, tidx) = octree(targets, GROUP);
-        let groups: Vec<&Cell> = tcells.iter().filter(|c| c.children.is_empty()).collect();
-        let res: Vec<Vec<Induced>> = groups
-            .par_iter()
-            .map(|g| {
-                let pts: Vec<[f64; 3]> = tidx[g.start..g.end].iter().map(|&i| targets[i]).collect();
-                self.group(g, &pts)
-            })
-            .collect();
-        for (g, r) in groups.iter().zip(res) {
-            for (&i, v) in tidx[g.start..g.end].iter().zip(r) {
+        let (tcells, tidx) = kdtree(targets, GROUP);
+        let tt = TargetTree {
+            cells: &tcells,
+            idx: &tidx,
+            x: targets,
+        };
+        let res = self.visit(&tt, 0, vec![0], &[]);
+        for (start, r) in res {
+            for (&i, v) in tidx[start..].iter().zip(r) {
                 out[i] = v;
             }
         }
         out
     }
 
-    /// The field at the targets `pts` of one group: interaction lists, then near and far sums.
-    fn group(&self, g: &Cell, pts: &[[f64; 3]]) -> Vec<Induced> {
+    /// The target cell `t` against the source cells `cand`, with the local expansions of its
+    /// ancestors `above`: each candidate enters `t`'s local expansion, or is passed to `t`'s
+    /// children, or is opened; at a leaf the rest is expanded at each target (M2P) or summed
+    /// directly. Returns each leaf's first target (in tree order) and its fields.
+    fn visit(
+        &self,
+        tt: &TargetTree<'_>,
+        t: usize,
+        cand: Vec<usize>,
+        above: &[&LocalExpansion],
+    ) -> Vec<(usize, Vec<Induced>)> {
+        let g = &tt.cells[t];
+        let leaf = g.children.is_empty();
         let mut near = Vec::new();
         let mut far = Vec::new();
         let mut local = Vec::new();
-        let mut stack = vec![0usize];
+        let mut pass = Vec::new();
+        let mut stack: Vec<usize> = cand.into_iter().rev().collect();
         while let Some(c) = stack.pop() {
             let cell = &self.cells[c];
             let d = dist(&cell.center, &g.center);
             let dt = d - g.radius;
             let beyond_cores = dt - cell.radius > GAUSS_CUTOFF * cell.sigma_max;
             let sources = cell.end - cell.start;
-            let accepted = dt > 0.0 && cell.radius < self.theta * dt && beyond_cores;
             if beyond_cores
                 && cell.radius + g.radius < LOCAL_THETA * self.theta * d
                 && sources >= M2L_MIN
             {
                 local.push(c);
-            } else if accepted && sources >= M2P_MIN {
+            } else if !leaf && (cell.children.is_empty() || cell.radius <= g.radius) {
+                pass.push(c);
+            } else if leaf
+                && beyond_cores
+                && dt > 0.0
+                && cell.radius < self.theta * dt
+                && sources >= M2P_MIN
+            {
                 far.push(c);
             } else if cell.children.is_empty() {
                 // A leaf, or a far cell of few sources (≤ LEAF: a leaf too), summed directly.
@@ -399,19 +397,7 @@ impl Tree {
                 stack.extend(cell.children.iter().rev());
             }
         }
-        let mut out = vec![Induced::default(); pts.len()];
-        for &c in &near {
-            let cell = &self.cells[c];
-            p2p_leaf_f32(
-                pts,
-                &cell.center,
-                &self.leaf32,
-                cell.start..cell.end,
-                &mut out,
-            );
-        }
-        m2p(self, &far, pts, &mut out);
-        if !local.is_empty() {
+        let own = (!local.is_empty()).then(|| {
             let n_u = MultiIndex::get().n_u;
             let cells: Vec<([f64; 3], &[f64])> = local
                 .iter()
@@ -419,35 +405,73 @@ impl Tree {
                 .collect();
             let mut l = LocalExpansion::new(g.center);
             l.add_cells(&cells);
-            l.evaluate(pts, &mut out);
+            l
+        });
+        let mut chain: Vec<&LocalExpansion> = above.to_vec();
+        chain.extend(own.as_ref());
+        if !leaf {
+            let work = |&ch: &usize| self.visit(tt, ch, pass.clone(), &chain);
+            return if g.end - g.start > PAR_TARGETS {
+                g.children.par_iter().flat_map_iter(work).collect()
+            } else {
+                g.children.iter().flat_map(work).collect()
+            };
         }
-        out
+        let pts: Vec<[f64; 3]> = tt.idx[g.start..g.end].iter().map(|&i| tt.x[i]).collect();
+        let mut out = vec![Induced::default(); pts.len()];
+        for &c in &near {
+            let cell = &self.cells[c];
+            p2p_leaf_f32(
+                &pts,
+                &cell.center,
+                &self.leaf32,
+                cell.start..cell.end,
+                &mut out,
+            );
+        }
+        m2p(self, &far, &pts, &mut out);
+        for l in chain {
+            l.evaluate(&pts, &mut out);
+        }
+        vec![(g.start, out)]
     }
 }
+
+/// The tree over the targets, and the targets.
+struct TargetTree<'a> {
+    cells: &'a [Cell],
+    idx: &'a [usize],
+    x: &'a [[f64; 3]],
+}
+
+/// Target cells of more targets than this visit their children in parallel.
+const PAR_TARGETS: usize = 256;
 
 /// Fewest sources for which a far cell's expansion is used: an order-4 expansion with the
 /// gradient costs as much as some tens of direct interactions, so a far cell of fewer sources
 /// is summed directly (exact, and cheaper). Measured on the X-HALE wake (benches/xhale_step.rs,
 /// θ = 0.4, tree time over direct time): 0.89 with every far cell expanded, 0.65 from 32,
-/// 0.55 from 64, 0.50 from 128, 0.61 from 256 sources; the error fell from 8e-5 to 3e-5.
+/// 0.55 from 64, 0.50 from 128, 0.61 from 256 sources; the error fell from 8e-5 to 3e-5 (with
+/// octrees and one level of target groups).
 const M2P_MIN: usize = 128;
 
-/// Fewest sources for which a far cell enters the group's local expansion. A small cell is
-/// admitted close to a large group, where the local expansion (velocity to order 3, gradient
-/// to order 2) is least accurate: on the X-HALE wake (benches/xhale_step.rs' field, θ = 0.4,
-/// criterion r_c + r_g < θ·d) the gradient's error was 2.2e-4 from 8 sources, 2.0e-4 from 16,
-/// 3.5e-5 from 32 (relative RMS against the direct sum). With the criterion of
-/// [`LOCAL_THETA`], 16 sources saved nothing (2.040e9 against 2.037e9 instructions) and let the
-/// random field's gradient error reach 1.1e-4 (N = 5·10⁴).
+/// Fewest sources for which a far cell enters a local expansion. A small cell is admitted close
+/// to a large target cell, where the local expansion is least accurate: before the traversal of
+/// target cells (one level of groups, local order 3, criterion r_c + r_g < θ·d) the X-HALE
+/// wake's gradient error was 2.2e-4 from 8 sources, 2.0e-4 from 16, 3.5e-5 from 32 (relative
+/// RMS against the direct sum); with the criterion of [`LOCAL_THETA`] 16 sources saved nothing
+/// (2.040e9 against 2.037e9 instructions) and let the random field's gradient error reach
+/// 1.1e-4 (N = 5·10⁴). With the traversal: 16 sources 1.44e9 against 1.42e9 (octrees, 0.9·θ).
 const M2L_MIN: usize = 32;
 
-/// The local expansion's criterion r_c + r_g < LOCAL_THETA·θ·d. With 1 (θ = 0.4) the gradient's
-/// error on the particles bench's random field reached 3.9e-4 (N = 10⁴); with 0.75 at most 6.5e-5
-/// (N = 2·10³…2·10⁵), and 1.9e-5 on the X-HALE wake as without local expansions, for 9 % fewer
-/// instructions of the whole wake sum (callgrind, one thread: 2.10e9 against 2.31e9; 2.04e9 with
-/// the M2L in lanes). A local order of 4 instead of 3 cost more than it saved (2.23e9 at 1,
-/// 2.30e9 at 0.75, both before the lanes).
-const LOCAL_THETA: f64 = 0.75;
+/// The local expansion's criterion r_c + r_g < LOCAL_THETA·θ·d. A target cell's radius r_g
+/// now reaches that of the whole field, and the local expansion's error goes as (r_g/d)^(q+1)
+/// for u and (r_g/d)^q for ∇u (`local.rs`): with local order 3 and factor 1 the random field's
+/// gradient error (benches/particles.rs, θ = 0.4) reached 1.4e-4 at N = 5·10⁴, so the local
+/// order is 4, where factor 1 gave 1.2e-4, 0.9 9.2e-5 and 0.8 4.9e-5 (N = 5·10⁴; 1.5e-5 at 10⁴).
+/// On the X-HALE wake 0.8 cost 1.18e9 instructions and 0.9 1.10e9 (both with 0.02e9 of
+/// instrumentation; with octrees: 0.75 1.63e9, 0.9 1.42e9).
+const LOCAL_THETA: f64 = 0.8;
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
@@ -675,11 +699,12 @@ mod tests {
 
     /// A far cell's field as the local expansion about a target group's centre (M2L, then L2P
     /// at each target) converges to the direct sum of its particles: doubling the distance
-    /// divides the error of u by about 2^(q+1) = 16 (local order q = 3) and of ∇u by about
-    /// 2^q = 8 (its expansion is u's derivative, one order lower), the cell's own truncation
-    /// falling faster (2^(p+1) = 32); asserted > 12 and > 6. At (r_c + r_g)/d ≈ 0.14 the errors
-    /// are 3e-5 and 1e-3 (asserted below 1e-4 and 2e-3): the gradient is the weaker part, which
-    /// is why small cells, admitted close to the group, are left to the direct sum (`M2L_MIN`).
+    /// divides the error of u by about 2^(q+1) = 32 (local order q = 4; the cell's own
+    /// truncation falls as fast, 2^(p+1) = 32) and of ∇u by about 2^q = 16 (its expansion is
+    /// u's derivative, one order lower); asserted > 24 and > 12 (measured 31 and 15.6). At
+    /// (r_c + r_g)/d ≈ 0.14 the errors are 6e-5 and 1.4e-3, at half that 1.8e-6 and 8.8e-5
+    /// (asserted below 1e-5 and 2e-4): the gradient is the weaker part, which is why small
+    /// cells, admitted close to the group, are left to the direct sum (`M2L_MIN`).
     #[test]
     fn local_expansion_converges() {
         let (x, alpha, sigma) = small_cell();
@@ -711,8 +736,8 @@ mod tests {
         };
         let (e1, e2) = (err(1.0), err(2.0));
         println!("local expansion error at d, 2d: {e1:?} {e2:?}");
-        assert!(e1.0 / e2.0 > 12.0 && e1.1 / e2.1 > 6.0, "{e1:?} {e2:?}");
-        assert!(e2.0 < 1e-4 && e2.1 < 2e-3, "{e2:?}");
+        assert!(e1.0 / e2.0 > 24.0 && e1.1 / e2.1 > 12.0, "{e1:?} {e2:?}");
+        assert!(e2.0 < 1e-5 && e2.1 < 2e-4, "{e2:?}");
     }
 
     /// The moments of every internal cell, shifted up from its children (M2M), equal the
@@ -730,7 +755,7 @@ mod tests {
             alpha: &alpha,
             sigma: &sigma,
         });
-        let (cells, idx) = octree(&soa.points(), LEAF);
+        let (cells, idx) = kdtree(&soa.points(), LEAF);
         let soa = soa.permute(&idx);
         let mut moments: Vec<Vec<f64>> = cells.iter().map(|c| leaf_moments(c, &soa)).collect();
         let mut internal = 0;
