@@ -26,7 +26,7 @@
 //! taken from the trace, zero pair by pair (ε_iji = 0 and (α × r)·r = 0), so that the
 //! accumulators and the block's values fit the sixteen AVX2 vector registers with fewer spills
 //! (the far-field block: 18 % fewer instructions, callgrind). [`p2p_leaf_f32`] is the same sum
-//! in single precision for the tree's near field, positions relative to the leaf's centre.
+//! in single precision for the tree's near field, positions relative to a target group's centre.
 
 use std::f64::consts::PI;
 
@@ -106,7 +106,7 @@ pub(crate) fn fma<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
 }
 
 /// The floating-point type a vectorised sum runs in: f64 everywhere, f32 for the tree's near
-/// field (positions relative to the leaf's centre, see [`p2p_leaf_f32`]). The f64 path is the
+/// field (positions relative to a target group's centre, see [`p2p_leaf_f32`]). The f64 path is the
 /// same operations as written for f64 alone.
 pub(crate) trait Real:
     Copy
@@ -720,10 +720,11 @@ fn p2p_dispatch<R: Real>(
 }
 
 /// [`p2p_induced`] in single precision for the sources `range` of `s`, whose positions are
-/// relative to `centre` (a tree leaf's: they and the targets near them are centimetres from
-/// it, so f32 keeps the separations to ~1e-7 relative); the lanes' sums are added in f64.
-/// Twice the lanes per vector instruction of the f64 sum; its error (~1e-6 relative on a leaf's
-/// sum, tested against the f64 sum) is far below the tree's expansion error.
+/// relative to `centre` (a target group's: its targets and near sources lie within some tens
+/// of centimetres of it, so f32 keeps their separations to ~3e-8 m, 1e-6 of a 2 cm core);
+/// the lanes' sums are added in f64. Twice the lanes per vector instruction of the f64 sum;
+/// its error (~1e-6 relative on a group's sum, tested against the f64 sum) is far below the
+/// tree's expansion error.
 pub fn p2p_leaf_f32(
     targets: &[[f64; 3]],
     centre: &[f64; 3],
@@ -735,6 +736,19 @@ pub fn p2p_leaf_f32(
 }
 
 impl Soa<f32> {
+    /// An empty set with room for `n` sources.
+    pub fn with_capacity(n: usize) -> Soa<f32> {
+        Soa {
+            x: Vec::with_capacity(n),
+            y: Vec::with_capacity(n),
+            z: Vec::with_capacity(n),
+            ax: Vec::with_capacity(n),
+            ay: Vec::with_capacity(n),
+            az: Vec::with_capacity(n),
+            is: Vec::with_capacity(n),
+        }
+    }
+
     /// The sources `range` of `s` in single precision, positions relative to `centre`, appended.
     pub fn push_relative(
         &mut self,

@@ -156,6 +156,8 @@ struct Tables {
     inv_fact_m: [f64; N_L],
     /// Per m (|m| < q) and l: the index of m + e_l and m_l + 1.
     grad: [[(usize, f64); 3]; N_G],
+    /// The L2L's terms (n, m, m − n, C(m, n)) over n ≤ m (|m| ≤ q), by n.
+    shift: Vec<(u32, u32, u32, f64)>,
 }
 
 impl Tables {
@@ -194,7 +196,22 @@ impl Tables {
                 (big.index(up).expect("|m| + 1 ≤ q"), (m[l] + 1) as f64)
             })
         });
+        let binom = |m: usize, n: usize| -> f64 {
+            (0..n).fold(1.0, |c, i| c * (m - i) as f64 / (i + 1) as f64)
+        };
+        let mut shift = Vec::new();
+        for (ni, n) in big.k[..N_L].iter().enumerate() {
+            for (mi, m) in big.k[..N_L].iter().enumerate() {
+                if (0..3).all(|i| n[i] <= m[i]) {
+                    let k = [m[0] - n[0], m[1] - n[1], m[2] - n[2]];
+                    let c = (0..3).map(|i| binom(m[i], n[i])).product();
+                    let ki = big.index(k).expect("|m − n| ≤ q");
+                    shift.push((ni as u32, mi as u32, ki as u32, c));
+                }
+            }
+        }
         Tables {
+            shift,
             inv_fact_j: std::array::from_fn(|j| 1.0 / fact(&big.k[j])),
             inv_fact_m: std::array::from_fn(|m| 1.0 / fact(&big.k[m])),
             fact: fs,
@@ -217,6 +234,31 @@ impl LocalExpansion {
             centre,
             l: [0.0; 3 * N_L],
         }
+    }
+
+    /// The same polynomial about `centre` (L2L): with D = g − x = δ + D′, δ = g − g′,
+    ///   Σ_m D^m·L_m = Σ_n D′^n·L′_n,  L′_n = Σ_{m ≥ n} C(m, n)·δ^(m−n)·L_m,
+    /// exact up to rounding (a polynomial re-expanded, not truncated).
+    pub fn shifted(&self, centre: [f64; 3]) -> LocalExpansion {
+        let tb = Tables::get();
+        let delta = [
+            self.centre[0] - centre[0],
+            self.centre[1] - centre[1],
+            self.centre[2] - centre[2],
+        ];
+        let mut pw = [0.0; N_L];
+        pw[0] = 1.0;
+        for (m, &(parent, axis)) in tb.big.mono[..N_L].iter().enumerate().skip(1) {
+            pw[m] = pw[parent] * delta[axis];
+        }
+        let mut l = [0.0; 3 * N_L];
+        for &(n, m, k, c) in &tb.shift {
+            let f = c * pw[k as usize];
+            for i in 0..3 {
+                l[3 * n as usize + i] += f * self.l[3 * m as usize + i];
+            }
+        }
+        LocalExpansion { centre, l }
     }
 
     /// Add the fields of the cells `cells` (centre, coefficients U at 3·j + i, |j| ≤ p + 1).

@@ -24,14 +24,18 @@
 //!   (every target sees it under θ) and it holds at least [`M2P_MIN`] sources, or is opened;
 //!   source leaves (and accepted cells of fewer sources) are summed directly.
 //!
-//! A target's field is its group's direct and M2P sums, then the local expansions of the
-//! group's ancestors from the root down and its own. The trees bisect each cell at the median
-//! along its bounding box's longest side (an octree's cells over a wake, a sheet of particles,
-//! were mostly near-empty, so that the direct sums ran on a few sources per call) and expand
-//! about the box's middle. Measured on the X-HALE wake (benches/xhale_step.rs' field, θ = 0.4,
-//! one thread, callgrind): 1.16e9 instructions against 2.04e9 for the octrees with one
-//! traversal per target group, at a smaller error (u 1.6e-5 against 2.6e-5, ∇u 1.3e-5 against
-//! 1.9e-5).
+//! A target's field is its group's direct sum (all near leaves' sources gathered relative to
+//! the group's centre, one pass per target) and M2P sums, then one local expansion: the
+//! group's own far cells' plus its parent's, moved to the group's centre (L2L), which holds
+//! the grandparent's and so on up to the root. The trees bisect each cell at the median along
+//! its bounding box's longest side (an octree's cells over a wake, a sheet of particles, were
+//! mostly near-empty, so that the direct sums ran on a few sources per call) and expand about
+//! the box's middle. Measured on the X-HALE wake (benches/xhale_step.rs' field, θ = 0.4, one
+//! thread, callgrind): 1.16e9 instructions against 2.04e9 for the octrees with one traversal per
+//! target group, at a smaller error (u 1.6e-5 against 2.6e-5, ∇u 1.3e-5 against 1.9e-5); with
+//! the kernel's fewer spills 0.99e9, with the median by selection (not sorting) 0.96e9, with the
+//! L2L 0.88e9, with the gathered near field 0.87e9 and its leaves of 64 sources and groups of
+//! 128 targets 0.82e9 (error u 2.9e-5, ∇u 2.7e-5).
 //!
 //! Each target's sum runs in a fixed order: results are bit-identical run to run.
 
@@ -41,12 +45,14 @@ use super::{Induced, Sources};
 use rayon::prelude::*;
 use std::sync::OnceLock;
 
-/// Most sources per leaf. On the X-HALE wake (see the module doc; θ = 0.4, local criterion
-/// 0.9·θ) 128 sources per leaf and 64 targets per group cost 1.10e9 instructions, 256 and 128
-/// 1.13e9, 64 and 64 1.15e9, 64 and 32 1.22e9.
-const LEAF: usize = 128;
-/// Most targets per group.
-const GROUP: usize = 64;
+/// Most sources per leaf. On the X-HALE wake (see the module doc; θ = 0.4, the near field
+/// gathered per group) 64 sources per leaf and 128 targets per group cost 0.821e9 instructions;
+/// 32 and 128 0.852e9, 64 and 64 0.842e9, 64 and 256 0.876e9, 128 and 128 0.858e9, 32 and 64
+/// 0.876e9, 128 and 64 0.871e9, 64 and 32 0.968e9. The random field's error is the same with
+/// 64 and 128 (benches/particles.rs, ∇u ≤ 5.0e-5).
+const LEAF: usize = 64;
+/// Most targets per group (a leaf of the target tree).
+const GROUP: usize = 128;
 const MAX_DEPTH: usize = 40;
 /// Multipole order p.
 pub const ORDER: usize = 4;
@@ -255,10 +261,13 @@ fn bisect(
     let axis = (0..3)
         .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
         .unwrap_or(0);
-    // Sorted by the coordinate, ties by index: the order is a function of the input alone.
-    idx[start..end].sort_by(|&a, &b| x[a][axis].total_cmp(&x[b][axis]).then(a.cmp(&b)));
     let half = (n / 2).div_ceil(8) * 8;
     let mid = start + half.min(n - 1);
+    // Partitioned about the coordinate's median, ties by index: the halves, and the order, are
+    // functions of the input alone.
+    idx[start..end].select_nth_unstable_by(mid - start, |&a, &b| {
+        x[a][axis].total_cmp(&x[b][axis]).then(a.cmp(&b))
+    });
     let a = bisect(cells, idx, start, mid, x, leaf, depth + 1);
     let b = bisect(cells, idx, mid, end, x, leaf, depth + 1);
     cells[me].children = vec![a, b];
@@ -269,8 +278,8 @@ fn bisect(
 #[derive(Debug, Clone)]
 pub struct Tree {
     cells: Vec<Cell>,
-    /// The sources in f32, positions relative to the centre of their leaf (the near field).
-    leaf32: Soa<f32>,
+    /// The sources in tree order (leaves tile it: each source is in exactly one, in order).
+    soa: SoaSources,
     /// Per cell: U (n_u × 3) then W (n_a × 9), see the module doc.
     coef: Vec<Vec<f64>>,
     /// Opening angle θ.
@@ -310,15 +319,9 @@ impl Tree {
             }
         }
         let coef: Vec<Vec<f64>> = moments.par_iter().map(|m| moment_coef(m)).collect();
-        // Leaves tile the tree order: each source is in exactly one, in order.
-        let mut leaf32 = Soa::<f32>::default();
-        for c in cells.iter().filter(|c| c.children.is_empty()) {
-            debug_assert_eq!(leaf32.x.len(), c.start);
-            leaf32.push_relative(&soa, c.start..c.end, &c.center);
-        }
         Tree {
             cells,
-            leaf32,
+            soa,
             coef,
             theta,
         }
@@ -342,7 +345,7 @@ impl Tree {
             idx: &tidx,
             x: targets,
         };
-        let res = self.visit(&tt, 0, vec![0], &[]);
+        let res = self.visit(&tt, 0, vec![0], None);
         for (start, r) in res {
             for (&i, v) in tidx[start..].iter().zip(r) {
                 out[i] = v;
@@ -351,8 +354,8 @@ impl Tree {
         out
     }
 
-    /// The target cell `t` against the source cells `cand`, with the local expansions of its
-    /// ancestors `above`: each candidate enters `t`'s local expansion, or is passed to `t`'s
+    /// The target cell `t` against the source cells `cand`, with the local expansion of its
+    /// parent `above` (which holds all of its ancestors'): each candidate enters `t`'s local expansion, or is passed to `t`'s
     /// children, or is opened; at a leaf the rest is expanded at each target (M2P) or summed
     /// directly. Returns each leaf's first target (in tree order) and its fields.
     fn visit(
@@ -360,7 +363,7 @@ impl Tree {
         tt: &TargetTree<'_>,
         t: usize,
         cand: Vec<usize>,
-        above: &[&LocalExpansion],
+        above: Option<&LocalExpansion>,
     ) -> Vec<(usize, Vec<Induced>)> {
         let g = &tt.cells[t];
         let leaf = g.children.is_empty();
@@ -397,20 +400,19 @@ impl Tree {
                 stack.extend(cell.children.iter().rev());
             }
         }
-        let own = (!local.is_empty()).then(|| {
+        // This cell's local expansion: its parent's moved here (L2L), plus its own far cells.
+        let mut own = above.map(|l| l.shifted(g.center));
+        if !local.is_empty() {
             let n_u = MultiIndex::get().n_u;
             let cells: Vec<([f64; 3], &[f64])> = local
                 .iter()
                 .map(|&c| (self.cells[c].center, &self.coef[c][..3 * n_u]))
                 .collect();
-            let mut l = LocalExpansion::new(g.center);
-            l.add_cells(&cells);
-            l
-        });
-        let mut chain: Vec<&LocalExpansion> = above.to_vec();
-        chain.extend(own.as_ref());
+            own.get_or_insert_with(|| LocalExpansion::new(g.center))
+                .add_cells(&cells);
+        }
         if !leaf {
-            let work = |&ch: &usize| self.visit(tt, ch, pass.clone(), &chain);
+            let work = |&ch: &usize| self.visit(tt, ch, pass.clone(), own.as_ref());
             return if g.end - g.start > PAR_TARGETS {
                 g.children.par_iter().flat_map_iter(work).collect()
             } else {
@@ -419,18 +421,22 @@ impl Tree {
         }
         let pts: Vec<[f64; 3]> = tt.idx[g.start..g.end].iter().map(|&i| tt.x[i]).collect();
         let mut out = vec![Induced::default(); pts.len()];
+        // The near leaves' sources in single precision relative to the group's centre (they
+        // and the targets are within some tens of centimetres of it: separations to ~1e-7
+        // relative; a target that is a source rounds as that source does, so that its self
+        // term stays excluded), one direct sum per target over all of them.
+        let n: usize = near
+            .iter()
+            .map(|&c| self.cells[c].end - self.cells[c].start)
+            .sum();
+        let mut buf = Soa::<f32>::with_capacity(n);
         for &c in &near {
             let cell = &self.cells[c];
-            p2p_leaf_f32(
-                &pts,
-                &cell.center,
-                &self.leaf32,
-                cell.start..cell.end,
-                &mut out,
-            );
+            buf.push_relative(&self.soa, cell.start..cell.end, &g.center);
         }
+        p2p_leaf_f32(&pts, &g.center, &buf, 0..n, &mut out);
         m2p(self, &far, &pts, &mut out);
-        for l in chain {
+        if let Some(l) = &own {
             l.evaluate(&pts, &mut out);
         }
         vec![(g.start, out)]
@@ -738,6 +744,59 @@ mod tests {
         println!("local expansion error at d, 2d: {e1:?} {e2:?}");
         assert!(e1.0 / e2.0 > 24.0 && e1.1 / e2.1 > 12.0, "{e1:?} {e2:?}");
         assert!(e2.0 < 1e-5 && e2.1 < 2e-4, "{e2:?}");
+    }
+
+    /// A local expansion moved to another centre (L2L) is the same polynomial re-expanded:
+    /// velocity and gradient at targets about the new centre agree with the unmoved expansion's
+    /// to rounding (1e-12 of the largest component; binomial re-expansion, no truncation).
+    #[test]
+    fn moved_local_expansion_is_the_same_polynomial() {
+        let (x, alpha, sigma) = small_cell();
+        let src = Sources {
+            x: &x,
+            alpha: &alpha,
+            sigma: &sigma,
+        };
+        let tree = Tree::build(src, 0.2);
+        let n_u = MultiIndex::get().n_u;
+        let g = [0.16, 0.1, -0.14];
+        let mut l = LocalExpansion::new(g);
+        l.add_cells(&[(tree.cells[0].center, &tree.coef[0][..3 * n_u])]);
+        let g2 = [g[0] + 0.012, g[1] - 0.02, g[2] + 0.007];
+        let moved = l.shifted(g2);
+        let targets: Vec<[f64; 3]> = (0..10)
+            .map(|k| {
+                let t = k as f64;
+                [
+                    g2[0] + 0.005 * t.cos(),
+                    g2[1] + 0.004 * t.sin(),
+                    g2[2] - 0.003 * t,
+                ]
+            })
+            .collect();
+        let mut a = vec![Induced::default(); targets.len()];
+        let mut b = a.clone();
+        l.evaluate(&targets, &mut a);
+        moved.evaluate(&targets, &mut b);
+        let su = a
+            .iter()
+            .flat_map(|v| v.u)
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let sg = a
+            .iter()
+            .flat_map(|v| v.grad.into_iter().flatten())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        for (p, q) in a.iter().zip(&b) {
+            for i in 0..3 {
+                assert!((p.u[i] - q.u[i]).abs() <= 1e-12 * su, "{p:?} {q:?}");
+                for j in 0..3 {
+                    assert!(
+                        (p.grad[i][j] - q.grad[i][j]).abs() <= 1e-12 * sg,
+                        "{p:?} {q:?}"
+                    );
+                }
+            }
+        }
     }
 
     /// The moments of every internal cell, shifted up from its children (M2M), equal the
