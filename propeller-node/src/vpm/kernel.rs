@@ -439,16 +439,7 @@ impl SoaSources {
     }
     /// The sources `idx` of `src`, in that order.
     pub fn gather(src: super::Sources<'_>, idx: &[usize]) -> SoaSources {
-        let n = idx.len();
-        let mut s = SoaSources {
-            x: Vec::with_capacity(n),
-            y: Vec::with_capacity(n),
-            z: Vec::with_capacity(n),
-            ax: Vec::with_capacity(n),
-            ay: Vec::with_capacity(n),
-            az: Vec::with_capacity(n),
-            is: Vec::with_capacity(n),
-        };
+        let mut s = SoaSources::with_capacity(idx.len());
         for &i in idx {
             s.x.push(src.x[i][0]);
             s.y.push(src.x[i][1]);
@@ -735,9 +726,9 @@ pub fn p2p_leaf_f32(
     p2p_dispatch(targets, centre, s, range, out)
 }
 
-impl Soa<f32> {
+impl<R> Soa<R> {
     /// An empty set with room for `n` sources.
-    pub fn with_capacity(n: usize) -> Soa<f32> {
+    pub fn with_capacity(n: usize) -> Soa<R> {
         Soa {
             x: Vec::with_capacity(n),
             y: Vec::with_capacity(n),
@@ -748,7 +739,9 @@ impl Soa<f32> {
             is: Vec::with_capacity(n),
         }
     }
+}
 
+impl Soa<f32> {
     /// The sources `range` of `s` in single precision, positions relative to `centre`, appended.
     pub fn push_relative(
         &mut self,

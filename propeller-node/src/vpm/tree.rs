@@ -734,8 +734,7 @@ mod tests {
                     ]
                 })
                 .collect();
-            let mut l = LocalExpansion::new(g);
-            l.add_cells(&[(tree.cells[0].center, &tree.coef[0][..3 * n_u])]);
+            let l = cell_local(&tree, g);
             let mut out = vec![Induced::default(); targets.len()];
             l.evaluate(&targets, &mut out);
             rel_rms(&induced_direct(&targets, src), &out)
@@ -758,10 +757,8 @@ mod tests {
             sigma: &sigma,
         };
         let tree = Tree::build(src, 0.2);
-        let n_u = MultiIndex::get().n_u;
         let g = [0.16, 0.1, -0.14];
-        let mut l = LocalExpansion::new(g);
-        l.add_cells(&[(tree.cells[0].center, &tree.coef[0][..3 * n_u])]);
+        let l = cell_local(&tree, g);
         let g2 = [g[0] + 0.012, g[1] - 0.02, g[2] + 0.007];
         let moved = l.shifted(g2);
         let targets: Vec<[f64; 3]> = (0..10)
@@ -832,6 +829,14 @@ mod tests {
             moments[ci] = shifted;
         }
         assert!(internal >= 3, "only {internal} internal cells");
+    }
+
+    /// The local expansion about `g` of the field of the tree's first cell.
+    fn cell_local(tree: &Tree, g: [f64; 3]) -> LocalExpansion {
+        let n_u = MultiIndex::get().n_u;
+        let mut l = LocalExpansion::new(g);
+        l.add_cells(&[(tree.cells[0].center, &tree.coef[0][..3 * n_u])]);
+        l
     }
 
     /// 40 particles within 1 cm of the origin (one leaf), thin cores: positions, strengths, σ.
