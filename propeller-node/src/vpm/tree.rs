@@ -35,7 +35,8 @@
 //! target group, at a smaller error (u 1.6e-5 against 2.6e-5, ∇u 1.3e-5 against 1.9e-5); with
 //! the kernel's fewer spills 0.99e9, with the median by selection (not sorting) 0.96e9, with the
 //! L2L 0.88e9, with the gathered near field 0.87e9 and its leaves of 64 sources and groups of
-//! 128 targets 0.82e9 (error u 2.9e-5, ∇u 2.7e-5).
+//! 128 targets 0.82e9 (error u 2.9e-5, ∇u 2.7e-5), with point expansions only of cells of 512
+//! sources or more ([`M2P_MIN`]) 0.805e9 (u 3.6e-6, ∇u 3.1e-6).
 //!
 //! Each target's sum runs in a fixed order: results are bit-identical run to run.
 
@@ -453,13 +454,16 @@ struct TargetTree<'a> {
 /// Target cells of more targets than this visit their children in parallel.
 const PAR_TARGETS: usize = 256;
 
-/// Fewest sources for which a far cell's expansion is used: an order-4 expansion with the
-/// gradient costs as much as some tens of direct interactions, so a far cell of fewer sources
-/// is summed directly (exact, and cheaper). Measured on the X-HALE wake (benches/xhale_step.rs,
-/// θ = 0.4, tree time over direct time): 0.89 with every far cell expanded, 0.65 from 32,
-/// 0.55 from 64, 0.50 from 128, 0.61 from 256 sources; the error fell from 8e-5 to 3e-5 (with
-/// octrees and one level of target groups).
-const M2P_MIN: usize = 128;
+/// Fewest sources for which a far cell is expanded at each target of a group (M2P): an
+/// order-4 expansion with the gradient costs as much as some tens of direct interactions, and
+/// with the local expansions of the target tree few cells are left to it. Measured on the
+/// X-HALE wake (θ = 0.4, callgrind, one thread): 0.821e9 instructions from 128 sources (error
+/// u 2.9e-5, ∇u 2.7e-5), 0.807e9 from 256 (7.1e-6, 3.2e-6), 0.805e9 from 512 (3.6e-6, 3.1e-6),
+/// 0.813e9 with no M2P; the particles bench's random field (N = 2·10⁴): 3.66e9 from 128, 3.44e9
+/// from 512, its gradient error 5.0e-5 and 6.5e-5 (N = 5·10⁴). With octrees and one level of
+/// target groups 128 had been best (tree over direct time 0.89 with every far cell expanded,
+/// 0.50 from 128, 0.61 from 256).
+const M2P_MIN: usize = 512;
 
 /// Fewest sources for which a far cell enters a local expansion. A small cell is admitted close
 /// to a large target cell, where the local expansion is least accurate: before the traversal of
