@@ -16,7 +16,8 @@
 //! - ρ < ½: the positive series of P(3/2, z), z = ρ²/2:
 //!   q/ρ³ = e·S(z), S(z) = (2π)^(−½)·Σₙ zⁿ/∏ₖ₌₀ⁿ(k + 3/2), and (q/ρ³)′/ρ = e·(S′ − S)(z), whose
 //!   coefficients are all negative (no cancellation as ρ → 0);
-//! - ρ > 8.5: q = 1, q′ = 0 (1 − q < 2e-15).
+//! - ρ > 8.5: q = 1, q′ = 0 (1 − q < 2e-15); in single precision from ρ > 7
+//!   (`Real::RHO_CUT`).
 //!
 //! [`p2p_induced`] sums many sources at once: sources in structure-of-arrays form ([`SoaSources`]),
 //! eight at a time in a block whose lane loops are branch-free (the block's near/series case is
@@ -132,11 +133,15 @@ pub(crate) trait Real:
     const CHEB_TERMS: usize;
     /// Terms of the small-ρ series ([`SERIES_A`], [`SERIES_B`]) summed.
     const SERIES_TERMS: usize;
+    /// ρ beyond which q = 1 and q′ = 0 are taken (the singular kernel): where 1 − q and q′
+    /// fall below this type's rounding.
+    const RHO_CUT: f64;
 }
 
 impl Real for f64 {
     const CHEB_TERMS: usize = X_CHEB.len();
     const SERIES_TERMS: usize = N_SERIES;
+    const RHO_CUT: f64 = RHO_FAR;
     #[inline(always)]
     fn c(v: f64) -> f64 {
         v
@@ -168,6 +173,10 @@ impl Real for f32 {
     // against X ≥ 0.09 on ρ ≤ 8.5; a₆·z⁶ < 1e-10 against S ≥ 0.26 for z = ρ²/2 < 1/8.
     const CHEB_TERMS: usize = 9;
     const SERIES_TERMS: usize = 6;
+    // At ρ = 7: 1 − q = 1.3e-10 and the Gaussian's part of q′ 2e-9 of the singular one, far
+    // below f32's 6e-8 (8.5 is f64's cut: 1.4e-15). The X-HALE wake sum: 0.766e9 instructions
+    // against 0.805e9 with 8.5 (6.5: 0.755e9, but its q′ term is 5e-8, at f32's rounding).
+    const RHO_CUT: f64 = 7.0;
     #[inline(always)]
     fn c(v: f64) -> f32 {
         v as f32
@@ -309,7 +318,7 @@ fn factors_in<R: Real, const F: bool, const NEAR: bool, const SERIES: bool>(
     // ρ ≥ ½: 1 − q = e·(X + √(2/π)ρ).
     let xr = erfcx_scaled::<R, F>(rho.clamp(R::c(RHO_SERIES), R::c(RHO_FAR)));
     let tail = e * R::fma::<F>(R::c(FRAC_SQRT_2_PI), rho, xr);
-    let far = rho2 > R::c(RHO_FAR * RHO_FAR);
+    let far = rho2 > R::c(R::RHO_CUT * R::RHO_CUT);
     let q = if far { R::c(1.0) } else { R::c(1.0) - tail };
     let ef = if far { R::c(0.0) } else { e };
     let mut g = R::c(INV_4PI) * q * inv_r3;
@@ -522,7 +531,7 @@ fn block_sum<R: Real, const F: bool>(t: &[R; 3], b: &Block<R>, acc: &mut Acc<R>)
         dz[l] = t[2] - b.z[l];
         r2[l] = R::fma::<F>(dx[l], dx[l], R::fma::<F>(dy[l], dy[l], dz[l] * dz[l]));
         let rho2 = r2[l] * b.is[l] * b.is[l];
-        near |= rho2 <= R::c(RHO_FAR * RHO_FAR);
+        near |= rho2 <= R::c(R::RHO_CUT * R::RHO_CUT);
         series |= rho2 < R::c(RHO_SERIES * RHO_SERIES);
     }
     // The kernel factors lane by lane, one branch-free loop per case of the block (kept in
