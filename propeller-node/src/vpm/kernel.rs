@@ -758,14 +758,21 @@ impl Soa<f32> {
         range: std::ops::Range<usize>,
         centre: &[f64; 3],
     ) {
-        for i in range {
-            self.x.push((s.x[i] - centre[0]) as f32);
-            self.y.push((s.y[i] - centre[1]) as f32);
-            self.z.push((s.z[i] - centre[2]) as f32);
-            self.ax.push(s.ax[i] as f32);
-            self.ay.push(s.ay[i] as f32);
-            self.az.push(s.az[i] as f32);
-            self.is.push(s.is[i] as f32);
+        let r = range;
+        let moved = [(&s.x, centre[0]), (&s.y, centre[1]), (&s.z, centre[2])];
+        for (dst, (src, c)) in [&mut self.x, &mut self.y, &mut self.z]
+            .into_iter()
+            .zip(moved)
+        {
+            dst.extend(src[r.clone()].iter().map(|&v| (v - c) as f32));
+        }
+        let rest = [
+            (&mut self.ax, &s.ax),
+            (&mut self.ay, &s.ay),
+            (&mut self.az, &s.az),
+        ];
+        for (dst, src) in rest.into_iter().chain([(&mut self.is, &s.is)]) {
+            dst.extend(src[r.clone()].iter().map(|&v| v as f32));
         }
     }
 }

@@ -210,16 +210,15 @@ fn kdtree(x: &[[f64; 3]], leaf: usize) -> (Vec<Cell>, Vec<usize>) {
         bisect(&mut cells, &mut idx, 0, n, x, leaf, 0);
     }
     for c in cells.iter_mut() {
-        let (lo, hi) = bounds(x, &idx[c.start..c.end]);
-        c.center = [
-            0.5 * (lo[0] + hi[0]),
-            0.5 * (lo[1] + hi[1]),
-            0.5 * (lo[2] + hi[2]),
-        ];
-        c.radius = idx[c.start..c.end]
-            .iter()
-            .map(|&i| dist(&x[i], &c.center))
-            .fold(0.0, f64::max);
+        let r2 = idx[c.start..c.end].iter().fold(0.0f64, |m, &i| {
+            let d = [
+                x[i][0] - c.center[0],
+                x[i][1] - c.center[1],
+                x[i][2] - c.center[2],
+            ];
+            m.max(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        });
+        c.radius = r2.sqrt();
     }
     (cells, idx)
 }
@@ -246,8 +245,13 @@ fn bisect(
     depth: usize,
 ) -> usize {
     let me = cells.len();
+    let (lo, hi) = bounds(x, &idx[start..end]);
     cells.push(Cell {
-        center: [0.0; 3],
+        center: [
+            0.5 * (lo[0] + hi[0]),
+            0.5 * (lo[1] + hi[1]),
+            0.5 * (lo[2] + hi[2]),
+        ],
         radius: 0.0,
         sigma_max: 0.0,
         start,
@@ -258,7 +262,6 @@ fn bisect(
     if n <= leaf || depth >= MAX_DEPTH {
         return me;
     }
-    let (lo, hi) = bounds(x, &idx[start..end]);
     let axis = (0..3)
         .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
         .unwrap_or(0);
