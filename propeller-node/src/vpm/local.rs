@@ -5,8 +5,8 @@
 //! and x = g + d, Taylor's theorem and ∂_x a_j = −(j + e)·a_{j+e} give
 //!   a_j(R0 + d) = Σ_m (−d)^m·C(j + m, m)·a_{j+m}(R0),  R0 = g − c,
 //! C the product of the binomial coefficients, so that with D = g − x
-//!   u_i(x) = Σ_{|m| ≤ q} D^m·L_{m,i},  L_{m,i} = Σ_j C(j + m, m)·a_{j+m}(R0)·U_{j,i},
-//!   ∂_l u_i(x) = −Σ_m m_l·D^(m−e_l)·L_{m,i}
+//!   u_i(x) = Σ_{|m| ≤ q} D^m·L_{m,i},  L_{m,i} = Σ_{|j + m| ≤ P} C(j + m, m)·a_{j+m}(R0)·U_{j,i},
+//!   ∂_l u_i(x) = −Σ_m m_l·D^(m−e_l)·L_{m,i}  (P = [`M2L_ORDER`]: the truncation kept),
 //! (the gradient is the polynomial's derivative, one order lower). One M2L serves every target
 //! of the group, where the point expansion (M2P) is evaluated at each, so far cells much smaller
 //! than the M2P's break-even (128 sources) are expanded too, and fewer pairs are left to the
@@ -33,7 +33,14 @@ const N_L: usize = count(LOCAL_ORDER);
 const N_G: usize = count(LOCAL_ORDER - 1);
 /// The a_k needed (|k| ≤ p + 1 + q), padded to a power of two so that a masked index needs no
 /// bounds check.
-const N_BIG: usize = count(super::tree::ORDER + 1 + LOCAL_ORDER);
+/// Total order of the M2L's terms: C(j + m, m)·a_{j+m}·U_j is kept for |j + m| ≤ this (the
+/// terms dropped are of the order of the truncations, ((r_c + r_g)/|R0|)^(P+1); the whole
+/// product |j| ≤ p + 1, |m| ≤ q is P = 9). X-HALE wake sum (θ = 0.4, callgrind): P = 9 0.728e9
+/// instructions, error u 3.6e-6, ∇u 3.1e-6; P = 7 0.709e9, 3.6e-6, 3.2e-6; P = 6 0.690e9,
+/// 4.3e-6, 4.2e-6; P = 5 error 1.2e-5, 1.5e-5. The random field's gradient error (N = 5·10⁴):
+/// 6.55e-5 with P = 6 against 6.47e-5 with 9.
+pub const M2L_ORDER: usize = 6;
+const N_BIG: usize = count(M2L_ORDER);
 const A_SLOTS: usize = N_BIG.next_power_of_two();
 /// Cells per M2L pass, one per vector lane.
 const CL: usize = 4;
@@ -147,7 +154,7 @@ struct Tables {
     /// a_k for |k| ≤ p + 1 + q.
     big: Graded,
     /// Per local term m: the index of j + m in `big` for every j.
-    idx: Vec<[u32; N_U]>,
+    idx: Vec<Vec<u32>>,
     /// s! per big index s, 1/j! per coefficient j and 1/m! per local term m (multi-index
     /// factorials): C(j + m, m)·a_{j+m} = (s!·a_s)·(1/j!)·(1/m!), so the M2L is a gather and
     /// three dot products.
@@ -167,7 +174,7 @@ impl Tables {
     }
 
     fn new() -> Tables {
-        let big = Graded::new(super::tree::ORDER + 1 + LOCAL_ORDER);
+        let big = Graded::new(M2L_ORDER);
         assert_eq!(big.k.len(), N_BIG);
         let fact = |k: &[usize; 3]| -> f64 {
             k.iter()
@@ -177,11 +184,15 @@ impl Tables {
         let idx = big.k[..N_L]
             .iter()
             .map(|m| {
-                std::array::from_fn(|j| {
-                    let j = big.k[j];
-                    let s = [j[0] + m[0], j[1] + m[1], j[2] + m[2]];
-                    big.index(s).expect("|j + m| ≤ p + 1 + q") as u32
-                })
+                let order = m[0] + m[1] + m[2];
+                let n_j = count((super::tree::ORDER + 1).min(M2L_ORDER - order));
+                (0..n_j)
+                    .map(|j| {
+                        let j = big.k[j];
+                        let s = [j[0] + m[0], j[1] + m[1], j[2] + m[2]];
+                        big.index(s).expect("|j + m| ≤ M2L_ORDER") as u32
+                    })
+                    .collect()
             })
             .collect();
         let mut fs = [0.0; A_SLOTS];

@@ -714,8 +714,8 @@ mod tests {
     /// at each target) converges to the direct sum of its particles: doubling the distance
     /// divides the error of u by about 2^(q+1) = 32 (local order q = 4; the cell's own
     /// truncation falls as fast, 2^(p+1) = 32) and of ∇u by about 2^q = 16 (its expansion is
-    /// u's derivative, one order lower); asserted > 24 and > 12 (measured 31 and 15.6). At
-    /// (r_c + r_g)/d ≈ 0.14 the errors are 6e-5 and 1.4e-3, at half that 1.8e-6 and 8.8e-5
+    /// u's derivative, one order lower); asserted > 24 and > 12 (measured 35 and 16). At
+    /// (r_c + r_g)/d ≈ 0.14 the errors are 7e-5 and 1.4e-3, at half that 2.0e-6 and 8.9e-5
     /// (asserted below 1e-5 and 2e-4): the gradient is the weaker part, which is why small
     /// cells, admitted close to the group, are left to the direct sum (`M2L_MIN`).
     #[test]
