@@ -269,9 +269,19 @@ fn bisect(
     let mid = start + half.min(n - 1);
     // Partitioned about the coordinate's median, ties by index: the halves, and the order, are
     // functions of the input alone.
-    idx[start..end].select_nth_unstable_by(mid - start, |&a, &b| {
-        x[a][axis].total_cmp(&x[b][axis]).then(a.cmp(&b))
-    });
+    // Keys compared as integers: the coordinate's bits made monotone (f64::total_cmp's
+    // order), then the index.
+    let mut keys: Vec<(i64, usize)> = idx[start..end]
+        .iter()
+        .map(|&i| {
+            let b = x[i][axis].to_bits() as i64;
+            (b ^ (((b >> 63) as u64) >> 1) as i64, i)
+        })
+        .collect();
+    keys.select_nth_unstable(mid - start);
+    for (slot, (_, i)) in idx[start..end].iter_mut().zip(keys) {
+        *slot = i;
+    }
     let a = bisect(cells, idx, start, mid, x, leaf, depth + 1);
     let b = bisect(cells, idx, mid, end, x, leaf, depth + 1);
     cells[me].children = vec![a, b];
@@ -494,23 +504,39 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// A leaf's moments M_{k,n} = Σ_p (x_p − c)^k·α_{p,n}, |k| ≤ p, at 3·index(k) + n, with the
 /// zero slot (3·n_m) the coefficient map points at.
 fn leaf_moments(c: &Cell, s: &SoaSources) -> Vec<f64> {
+    // Four sources at a time, one per lane (absent ones with zero strength); the lanes are
+    // added in lane order at the end.
+    const ML: usize = 4;
     let mi = MultiIndex::get();
-    let mut m = vec![0.0f64; 3 * mi.n_m + 1];
-    let mut pw = vec![0.0f64; mi.n_m];
-    for p in c.start..c.end {
-        let d = [
-            s.x[p] - c.center[0],
-            s.y[p] - c.center[1],
-            s.z[p] - c.center[2],
-        ];
-        let a = [s.ax[p], s.ay[p], s.az[p]];
-        powers(&d, &mut pw);
-        for j in 0..mi.n_m {
-            for n in 0..3 {
-                m[3 * j + n] += pw[j] * a[n];
+    let mono = &mi.graded.mono[..mi.n_m];
+    let mut acc = vec![[0.0f64; ML]; 3 * mi.n_m];
+    let mut pw = vec![[0.0f64; ML]; mi.n_m];
+    for first in (c.start..c.end).step_by(ML) {
+        let mut d = [[0.0; ML]; 3];
+        let mut a = [[0.0; ML]; 3];
+        for (l, p) in (first..c.end.min(first + ML)).enumerate() {
+            d[0][l] = s.x[p] - c.center[0];
+            d[1][l] = s.y[p] - c.center[1];
+            d[2][l] = s.z[p] - c.center[2];
+            a[0][l] = s.ax[p];
+            a[1][l] = s.ay[p];
+            a[2][l] = s.az[p];
+        }
+        pw[0] = [1.0; ML];
+        for (j, &(parent, i)) in mono.iter().enumerate().skip(1) {
+            let (pp, di) = (pw[parent], d[i]);
+            pw[j] = std::array::from_fn(|l| pp[l] * di[l]);
+        }
+        for (pj, mj) in pw.iter().zip(acc.chunks_exact_mut(3)) {
+            for (mn, an) in mj.iter_mut().zip(&a) {
+                for l in 0..ML {
+                    mn[l] += pj[l] * an[l];
+                }
             }
         }
     }
+    let mut m: Vec<f64> = acc.iter().map(|v| (v[0] + v[1]) + (v[2] + v[3])).collect();
+    m.push(0.0);
     m
 }
 
