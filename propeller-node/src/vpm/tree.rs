@@ -36,7 +36,9 @@
 //! the kernel's fewer spills 0.99e9, with the median by selection (not sorting) 0.96e9, with the
 //! L2L 0.88e9, with the gathered near field 0.87e9 and its leaves of 64 sources and groups of
 //! 128 targets 0.82e9 (error u 2.9e-5, ∇u 2.7e-5), with point expansions only of cells of 512
-//! sources or more ([`M2P_MIN`]) 0.805e9 (u 3.6e-6, ∇u 3.1e-6).
+//! sources or more ([`M2P_MIN`]) 0.805e9 (u 3.6e-6, ∇u 3.1e-6); with the kernel's f32 cut at
+//! ρ = 7, a vectorised gather, the M2L to total order 6 (`local.rs`) and a cheaper build 0.673e9
+//! (u 4.3e-6, ∇u 4.2e-6).
 //!
 //! Each target's sum runs in a fixed order: results are bit-identical run to run.
 
