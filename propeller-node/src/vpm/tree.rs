@@ -77,6 +77,8 @@ struct MultiIndex {
     /// `out[o] += c·m[s]` in the order they are summed (`m` flattened as 3·index + n, with a
     /// zero slot at 3·n_m for moments that do not exist).
     coef_terms: Vec<(u32, u32, f64)>,
+    /// The terms of U alone (out < 3·n_u), in the same order.
+    u_terms: Vec<(u32, u32, f64)>,
     /// The moment shift (M2M) from a child's centre to its parent's: for each k (|k| ≤ p),
     /// terms (j, k − j, C(k, j)) over j ≤ k, C the product of the binomial coefficients.
     shift_terms: Vec<Vec<(u32, u32, f64)>>,
@@ -95,9 +97,17 @@ impl MultiIndex {
             n_a: graded.k.len(),
             graded,
             coef_terms: Vec::new(),
+            u_terms: Vec::new(),
             shift_terms: Vec::new(),
         };
         mi.coef_terms = mi.coef_map();
+        let n_u3 = 3 * mi.n_u as u32;
+        mi.u_terms = mi
+            .coef_terms
+            .iter()
+            .copied()
+            .filter(|t| t.0 < n_u3)
+            .collect();
         mi.shift_terms = mi.shift_map();
         mi
     }
@@ -296,7 +306,8 @@ pub struct Tree {
     cells: Vec<Cell>,
     /// The sources in tree order (leaves tile it: each source is in exactly one, in order).
     soa: SoaSources,
-    /// Per cell: U (n_u × 3) then W (n_a × 9), see the module doc.
+    /// Per cell: U (n_u × 3) then, for cells of at least [`M2P_MIN`] sources, W (n_a × 9), see
+    /// the module doc.
     coef: Vec<Vec<f64>>,
     /// Opening angle θ.
     pub theta: f64,
@@ -334,7 +345,12 @@ impl Tree {
                 moments[ci] = shifted_moments(&cells, &moments, ci);
             }
         }
-        let coef: Vec<Vec<f64>> = moments.par_iter().map(|m| moment_coef(m)).collect();
+        // W (the gradient's point expansion) only where an M2P may use it.
+        let coef: Vec<Vec<f64>> = moments
+            .par_iter()
+            .zip(&cells)
+            .map(|(m, c)| moment_coef(m, c.end - c.start >= M2P_MIN))
+            .collect();
         Tree {
             cells,
             soa,
@@ -579,10 +595,15 @@ fn shifted_moments(cells: &[Cell], moments: &[Vec<f64>], ci: usize) -> Vec<f64> 
 }
 
 /// The cell's U and W coefficients from its moments M_{k,n}, |k| ≤ p.
-fn moment_coef(m: &[f64]) -> Vec<f64> {
+fn moment_coef(m: &[f64], with_w: bool) -> Vec<f64> {
     let mi = MultiIndex::get();
-    let mut out = vec![0.0; mi.n_u * 3 + mi.n_a * 9];
-    for &(o, s, c) in &mi.coef_terms {
+    let (terms, n) = if with_w {
+        (&mi.coef_terms, mi.n_u * 3 + mi.n_a * 9)
+    } else {
+        (&mi.u_terms, mi.n_u * 3)
+    };
+    let mut out = vec![0.0; n];
+    for &(o, s, c) in terms {
         out[o as usize] += c * m[s as usize];
     }
     out
@@ -717,10 +738,11 @@ mod tests {
 
     /// A far cell's expansion alone converges to the direct sum of its particles as
     /// (r_c/d)^(p+1): doubling the distance divides the error by about 2^(p+1) = 32 (p = 4;
-    /// asserted > 20 for u and ∇u), and at r_c/d ≈ 0.06 the relative error is below 1e-5.
+    /// asserted > 20 for u and ∇u), and at r_c/d ≈ 0.06 the relative error is below 1e-5. The
+    /// cell: the root of [`M2P_MIN`] particles (cells of fewer have no W).
     #[test]
     fn expansion_converges() {
-        let (x, alpha, sigma) = small_cell();
+        let (x, alpha, sigma) = small_cell(M2P_MIN);
         let src = Sources {
             x: &x,
             alpha: &alpha,
@@ -748,7 +770,7 @@ mod tests {
     /// cells, admitted close to the group, are left to the direct sum (`M2L_MIN`).
     #[test]
     fn local_expansion_converges() {
-        let (x, alpha, sigma) = small_cell();
+        let (x, alpha, sigma) = small_cell(40);
         let src = Sources {
             x: &x,
             alpha: &alpha,
@@ -785,7 +807,7 @@ mod tests {
     /// to rounding (1e-12 of the largest component; binomial re-expansion, no truncation).
     #[test]
     fn moved_local_expansion_is_the_same_polynomial() {
-        let (x, alpha, sigma) = small_cell();
+        let (x, alpha, sigma) = small_cell(40);
         let src = Sources {
             x: &x,
             alpha: &alpha,
@@ -874,10 +896,11 @@ mod tests {
         l
     }
 
-    /// 40 particles within 1 cm of the origin (one leaf), thin cores: positions, strengths, σ.
+    /// `n` particles within 1 cm of the origin (one leaf for n ≤ LEAF), thin cores: positions,
+    /// strengths, σ.
     #[allow(clippy::type_complexity)]
-    fn small_cell() -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<f64>) {
-        let x = (0..40)
+    fn small_cell(n: usize) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<f64>) {
+        let x = (0..n)
             .map(|k| {
                 let f = k as f64;
                 [
@@ -887,10 +910,10 @@ mod tests {
                 ]
             })
             .collect();
-        let alpha = (0..40)
+        let alpha = (0..n)
             .map(|k| [1.0, (k as f64).sin(), -0.5 + 0.02 * k as f64])
             .collect();
-        (x, alpha, vec![1e-4; 40])
+        (x, alpha, vec![1e-4; n])
     }
 
     /// Reproducible uniform numbers in [−½, ½) (a 64-bit LCG) for the random fields.
