@@ -758,21 +758,21 @@ impl Soa<f32> {
         range: std::ops::Range<usize>,
         centre: &[f64; 3],
     ) {
-        let r = range;
         let moved = [(&s.x, centre[0]), (&s.y, centre[1]), (&s.z, centre[2])];
         for (dst, (src, c)) in [&mut self.x, &mut self.y, &mut self.z]
             .into_iter()
             .zip(moved)
         {
-            dst.extend(src[r.clone()].iter().map(|&v| (v - c) as f32));
+            dst.extend(src[range.clone()].iter().map(|&v| (v - c) as f32));
         }
         let rest = [
             (&mut self.ax, &s.ax),
             (&mut self.ay, &s.ay),
             (&mut self.az, &s.az),
+            (&mut self.is, &s.is),
         ];
-        for (dst, src) in rest.into_iter().chain([(&mut self.is, &s.is)]) {
-            dst.extend(src[r.clone()].iter().map(|&v| v as f32));
+        for (dst, src) in rest {
+            dst.extend(src[range.clone()].iter().map(|&v| v as f32));
         }
     }
 }

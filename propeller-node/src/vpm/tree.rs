@@ -279,10 +279,9 @@ fn bisect(
         .unwrap_or(0);
     let half = (n / 2).div_ceil(8) * 8;
     let mid = start + half.min(n - 1);
-    // Partitioned about the coordinate's median, ties by index: the halves, and the order, are
+    // Partitioned about the median of (coordinate, index), compared as integers (the
+    // coordinate's bits made monotone, f64::total_cmp's order): the halves, and the order, are
     // functions of the input alone.
-    // Keys compared as integers: the coordinate's bits made monotone (f64::total_cmp's
-    // order), then the index.
     let mut keys: Vec<(i64, usize)> = idx[start..end]
         .iter()
         .map(|&i| {
@@ -742,13 +741,8 @@ mod tests {
     /// cell: the root of [`M2P_MIN`] particles (cells of fewer have no W).
     #[test]
     fn expansion_converges() {
-        let (x, alpha, sigma) = small_cell(M2P_MIN);
-        let src = Sources {
-            x: &x,
-            alpha: &alpha,
-            sigma: &sigma,
-        };
-        let tree = Tree::build(src, 0.2);
+        let cell = small_cell(M2P_MIN);
+        let (src, tree) = cell_tree(&cell);
         let err = |f: f64| {
             let target = [[0.08 * f, 0.05 * f, -0.07 * f]];
             let mut out = vec![Induced::default()];
@@ -770,15 +764,9 @@ mod tests {
     /// cells, admitted close to the group, are left to the direct sum (`M2L_MIN`).
     #[test]
     fn local_expansion_converges() {
-        let (x, alpha, sigma) = small_cell(40);
-        let src = Sources {
-            x: &x,
-            alpha: &alpha,
-            sigma: &sigma,
-        };
-        let tree = Tree::build(src, 0.2);
+        let cell = small_cell(40);
+        let (src, tree) = cell_tree(&cell);
         assert_eq!(tree.cells.len(), 1, "one cell");
-        let n_u = MultiIndex::get().n_u;
         let err = |f: f64| {
             let g = [0.08 * f, 0.05 * f, -0.07 * f];
             let targets: Vec<[f64; 3]> = (0..20)
@@ -807,13 +795,8 @@ mod tests {
     /// to rounding (1e-12 of the largest component; binomial re-expansion, no truncation).
     #[test]
     fn moved_local_expansion_is_the_same_polynomial() {
-        let (x, alpha, sigma) = small_cell(40);
-        let src = Sources {
-            x: &x,
-            alpha: &alpha,
-            sigma: &sigma,
-        };
-        let tree = Tree::build(src, 0.2);
+        let cell = small_cell(40);
+        let (_, tree) = cell_tree(&cell);
         let g = [0.16, 0.1, -0.14];
         let l = cell_local(&tree, g);
         let g2 = [g[0] + 0.012, g[1] - 0.02, g[2] + 0.007];
@@ -888,6 +871,18 @@ mod tests {
         assert!(internal >= 3, "only {internal} internal cells");
     }
 
+    type Particles = (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<f64>);
+
+    /// The particles as sources, and their tree (θ = 0.2).
+    fn cell_tree(c: &Particles) -> (Sources<'_>, Tree) {
+        let src = Sources {
+            x: &c.0,
+            alpha: &c.1,
+            sigma: &c.2,
+        };
+        (src, Tree::build(src, 0.2))
+    }
+
     /// The local expansion about `g` of the field of the tree's first cell.
     fn cell_local(tree: &Tree, g: [f64; 3]) -> LocalExpansion {
         let n_u = MultiIndex::get().n_u;
@@ -898,8 +893,7 @@ mod tests {
 
     /// `n` particles within 1 cm of the origin (one leaf for n ≤ LEAF), thin cores: positions,
     /// strengths, σ.
-    #[allow(clippy::type_complexity)]
-    fn small_cell(n: usize) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<f64>) {
+    fn small_cell(n: usize) -> Particles {
         let x = (0..n)
             .map(|k| {
                 let f = k as f64;
