@@ -20,7 +20,7 @@
 //!   (`Real::RHO_CUT`).
 //!
 //! [`p2p_induced`] sums many sources at once: sources in structure-of-arrays form ([`SoaSources`]),
-//! eight at a time in a block whose lane loops are branch-free (the block's near/series case is
+//! eight at a time (sixteen in f32, [`LANES_F32`]) in a block whose lane loops are branch-free (the block's near/series case is
 //! chosen once per block, at compile time in [`factors_in`]) so that the compiler vectorises
 //! them, compiled for AVX-512F, for AVX2 + FMA and for the baseline target and selected at run
 //! time (`is_x86_feature_detected!`). A block's sums are eleven lane accumulators: ∂u_z/∂z is
@@ -36,8 +36,19 @@ const INV_4PI: f64 = 1.0 / (4.0 * PI);
 /// Beyond ρ = 8.5 the kernel is the singular one (q = 1 to 2e-15).
 pub const RHO_FAR: f64 = 8.5;
 const RHO_SERIES: f64 = 0.5;
-/// Lanes per block of sources.
+/// Lanes per block of sources in double precision, and in single precision: 512 bits of each
+/// quantity per block either way (one AVX-512 register, two AVX2 ones). In f32 with eight
+/// lanes the AVX-512 build used 256-bit registers only; sixteen took the X-HALE wake's tree sum
+/// (benches/xhale_step.rs) from 80–93 to 41–58 ms and the five-propeller step from 150–167 to
+/// 93–121 ms (four alternated runs on this Zen 4, whose 512-bit operations issue as one
+/// instruction; 32 lanes: 136–137 ms against 97–118). The AVX2 build pays for it (forced on the
+/// same machine: step 136, 174, 225 against 127, 176, 167 ms with eight lanes, its eleven
+/// accumulators now two registers each); the same lanes on every instruction set keep the
+/// sums' order, and so their bits, the same on AVX-512 and AVX2 machines, which replaying a
+/// recording on another host relies on.
 pub const LANES: usize = 8;
+/// Lanes per block of the single-precision near field.
+pub const LANES_F32: usize = 16;
 
 /// Chebyshev coefficients c₀…c₁₄ of X(ρ) = exp(ρ²/2)·erfc(ρ/√2) in t ∈ [−1, 1], where
 /// s = (ρ − 4)/(ρ + 4) ∈ [−7/9, 0.36] maps affinely onto t (interpolation at 15 Chebyshev nodes).
@@ -502,30 +513,34 @@ impl SoaSources {
     }
 }
 
-/// One block of `LANES` sources: positions, strengths, 1/σ.
-struct Block<R> {
-    x: [R; LANES],
-    y: [R; LANES],
-    z: [R; LANES],
-    ax: [R; LANES],
-    ay: [R; LANES],
-    az: [R; LANES],
-    is: [R; LANES],
+/// One block of `L` sources: positions, strengths, 1/σ.
+struct Block<R, const L: usize> {
+    x: [R; L],
+    y: [R; L],
+    z: [R; L],
+    ax: [R; L],
+    ay: [R; L],
+    az: [R; L],
+    is: [R; L],
 }
 
 /// Lane accumulators of u (3) and ∇u (9).
-type Acc<R> = [[R; LANES]; 11];
+type Acc<R, const L: usize> = [[R; L]; 11];
 
 #[inline(always)]
-fn block_sum<R: Real, const F: bool>(t: &[R; 3], b: &Block<R>, acc: &mut Acc<R>) {
-    let mut dx = [R::c(0.0); LANES];
-    let mut dy = [R::c(0.0); LANES];
-    let mut dz = [R::c(0.0); LANES];
-    let mut r2 = [R::c(0.0); LANES];
+fn block_sum<R: Real, const F: bool, const L: usize>(
+    t: &[R; 3],
+    b: &Block<R, L>,
+    acc: &mut Acc<R, L>,
+) {
+    let mut dx = [R::c(0.0); L];
+    let mut dy = [R::c(0.0); L];
+    let mut dz = [R::c(0.0); L];
+    let mut r2 = [R::c(0.0); L];
     // Which cases the block holds, as OR-ed lane comparisons: a running minimum (f64::min,
     // with its NaN rule) compiled to a scalar chain, 10 % of the X-HALE bench's CPU time.
     let (mut near, mut series) = (false, false);
-    for l in 0..LANES {
+    for l in 0..L {
         dx[l] = t[0] - b.x[l];
         dy[l] = t[1] - b.y[l];
         dz[l] = t[2] - b.z[l];
@@ -536,14 +551,14 @@ fn block_sum<R: Real, const F: bool>(t: &[R; 3], b: &Block<R>, acc: &mut Acc<R>)
     }
     // The kernel factors lane by lane, one branch-free loop per case of the block (kept in
     // two rows, not pairs, so that the lanes stay in vector registers).
-    let mut g = [R::c(0.0); LANES];
-    let mut gp = [R::c(0.0); LANES];
+    let mut g = [R::c(0.0); L];
+    let mut gp = [R::c(0.0); L];
     match (near, series) {
-        (false, _) => lane_factors::<R, F, false, false>(&r2, &b.is, &mut g, &mut gp),
-        (true, false) => lane_factors::<R, F, true, false>(&r2, &b.is, &mut g, &mut gp),
-        (true, true) => lane_factors::<R, F, true, true>(&r2, &b.is, &mut g, &mut gp),
+        (false, _) => lane_factors::<R, F, false, false, L>(&r2, &b.is, &mut g, &mut gp),
+        (true, false) => lane_factors::<R, F, true, false, L>(&r2, &b.is, &mut g, &mut gp),
+        (true, true) => lane_factors::<R, F, true, true, L>(&r2, &b.is, &mut g, &mut gp),
     }
-    for l in 0..LANES {
+    for l in 0..L {
         let (g, gp) = (g[l], gp[l]);
         let (ax, ay, az) = (b.ax[l], b.ay[l], b.az[l]);
         let (rx, ry, rz) = (dx[l], dy[l], dz[l]);
@@ -567,13 +582,13 @@ fn block_sum<R: Real, const F: bool>(t: &[R; 3], b: &Block<R>, acc: &mut Acc<R>)
 
 /// [`factors_in`] of every lane of a block, one branch-free loop.
 #[inline(always)]
-fn lane_factors<R: Real, const F: bool, const NEAR: bool, const SERIES: bool>(
-    r2: &[R; LANES],
-    is: &[R; LANES],
-    g: &mut [R; LANES],
-    gp: &mut [R; LANES],
+fn lane_factors<R: Real, const F: bool, const NEAR: bool, const SERIES: bool, const L: usize>(
+    r2: &[R; L],
+    is: &[R; L],
+    g: &mut [R; L],
+    gp: &mut [R; L],
 ) {
-    for l in 0..LANES {
+    for l in 0..L {
         (g[l], gp[l]) = factors_in::<R, F, NEAR, SERIES>(r2[l], is[l]);
     }
 }
@@ -582,7 +597,7 @@ fn lane_factors<R: Real, const F: bool, const NEAR: bool, const SERIES: bool>(
 /// Positions of `s` are relative to `origin` (zero for absolute ones); each target is moved
 /// by −origin in f64 before it is rounded to `R`.
 #[inline(always)]
-fn p2p_gen<R: Real, const F: bool>(
+fn p2p_gen<R: Real, const F: bool, const L: usize>(
     targets: &[[f64; 3]],
     origin: &[f64; 3],
     s: &Soa<R>,
@@ -590,24 +605,24 @@ fn p2p_gen<R: Real, const F: bool>(
     out: &mut [super::Induced],
 ) {
     let (a, e) = (range.start, range.end);
-    let full = (e - a) / LANES;
-    fn whole<R>(v: &[R], a: usize, n: usize) -> &[[R; LANES]] {
-        v[a..a + n * LANES].as_chunks::<LANES>().0
+    let full = (e - a) / L;
+    fn whole<R, const L: usize>(v: &[R], a: usize, n: usize) -> &[[R; L]] {
+        v[a..a + n * L].as_chunks::<L>().0
     }
     let (wx, wy, wz) = (
-        whole(&s.x, a, full),
-        whole(&s.y, a, full),
-        whole(&s.z, a, full),
+        whole::<R, L>(&s.x, a, full),
+        whole::<R, L>(&s.y, a, full),
+        whole::<R, L>(&s.z, a, full),
     );
-    let (wax, way) = (whole(&s.ax, a, full), whole(&s.ay, a, full));
-    let (waz, wis) = (whole(&s.az, a, full), whole(&s.is, a, full));
+    let (wax, way) = (whole::<R, L>(&s.ax, a, full), whole::<R, L>(&s.ay, a, full));
+    let (waz, wis) = (whole::<R, L>(&s.az, a, full), whole::<R, L>(&s.is, a, full));
     for (t, o) in targets.iter().zip(out.iter_mut()) {
         let t = [
             R::c(t[0] - origin[0]),
             R::c(t[1] - origin[1]),
             R::c(t[2] - origin[2]),
         ];
-        let mut acc: Acc<R> = [[R::c(0.0); LANES]; 11];
+        let mut acc: Acc<R, L> = [[R::c(0.0); L]; 11];
         // Zipped slice iterators over whole blocks: one index, no bounds checks in the loop.
         let blocks = wx
             .iter()
@@ -627,19 +642,19 @@ fn p2p_gen<R: Real, const F: bool>(
                 az: *az,
                 is: *is,
             };
-            block_sum::<R, F>(&t, &b, &mut acc);
+            block_sum::<R, F, L>(&t, &b, &mut acc);
         }
-        let j = a + full * LANES;
+        let j = a + full * L;
         if j < e {
             // The tail, padded with strength-free sources far away.
             let mut b = Block {
-                x: [t[0] + R::c(1e6); LANES],
-                y: [t[1]; LANES],
-                z: [t[2]; LANES],
-                ax: [R::c(0.0); LANES],
-                ay: [R::c(0.0); LANES],
-                az: [R::c(0.0); LANES],
-                is: [R::c(1.0); LANES],
+                x: [t[0] + R::c(1e6); L],
+                y: [t[1]; L],
+                z: [t[2]; L],
+                ax: [R::c(0.0); L],
+                ay: [R::c(0.0); L],
+                az: [R::c(0.0); L],
+                is: [R::c(1.0); L],
             };
             for l in 0..e - j {
                 b.x[l] = s.x[j + l];
@@ -650,7 +665,7 @@ fn p2p_gen<R: Real, const F: bool>(
                 b.az[l] = s.az[j + l];
                 b.is[l] = s.is[j + l];
             }
-            block_sum::<R, F>(&t, &b, &mut acc);
+            block_sum::<R, F, L>(&t, &b, &mut acc);
         }
         let mut sum = [0.0; 12];
         for (k, lanes) in acc.iter().enumerate() {
@@ -669,30 +684,30 @@ fn p2p_gen<R: Real, const F: bool>(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn p2p_avx512<R: Real>(
+unsafe fn p2p_avx512<R: Real, const L: usize>(
     t: &[[f64; 3]],
     c: &[f64; 3],
     s: &Soa<R>,
     r: std::ops::Range<usize>,
     o: &mut [super::Induced],
 ) {
-    p2p_gen::<R, true>(t, c, s, r, o)
+    p2p_gen::<R, true, L>(t, c, s, r, o)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn p2p_avx2<R: Real>(
+unsafe fn p2p_avx2<R: Real, const L: usize>(
     t: &[[f64; 3]],
     c: &[f64; 3],
     s: &Soa<R>,
     r: std::ops::Range<usize>,
     o: &mut [super::Induced],
 ) {
-    p2p_gen::<R, true>(t, c, s, r, o)
+    p2p_gen::<R, true, L>(t, c, s, r, o)
 }
 
 /// [`p2p_gen`] compiled for the best instruction set of this CPU, chosen at run time.
-fn p2p_dispatch<R: Real>(
+fn p2p_dispatch<R: Real, const L: usize>(
     targets: &[[f64; 3]],
     origin: &[f64; 3],
     s: &Soa<R>,
@@ -703,20 +718,20 @@ fn p2p_dispatch<R: Real>(
     {
         if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma") {
             // SAFETY: the CPU has the features the function is compiled for.
-            return unsafe { p2p_avx512(targets, origin, s, range, out) };
+            return unsafe { p2p_avx512::<R, L>(targets, origin, s, range, out) };
         }
         if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
             // SAFETY: as above.
-            return unsafe { p2p_avx2(targets, origin, s, range, out) };
+            return unsafe { p2p_avx2::<R, L>(targets, origin, s, range, out) };
         }
     }
     #[cfg(target_arch = "aarch64")]
     {
         // FMA is part of the aarch64 base ISA.
-        return p2p_gen::<R, true>(targets, origin, s, range, out);
+        return p2p_gen::<R, true, L>(targets, origin, s, range, out);
     }
     #[allow(unreachable_code)]
-    p2p_gen::<R, false>(targets, origin, s, range, out)
+    p2p_gen::<R, false, L>(targets, origin, s, range, out)
 }
 
 /// [`p2p_induced`] in single precision for the sources `range` of `s`, whose positions are
@@ -732,7 +747,7 @@ pub fn p2p_leaf_f32(
     range: std::ops::Range<usize>,
     out: &mut [super::Induced],
 ) {
-    p2p_dispatch(targets, centre, s, range, out)
+    p2p_dispatch::<f32, LANES_F32>(targets, centre, s, range, out)
 }
 
 impl<R> Soa<R> {
@@ -804,7 +819,7 @@ pub fn p2p_induced(
     range: std::ops::Range<usize>,
     out: &mut [super::Induced],
 ) {
-    p2p_dispatch(targets, &[0.0; 3], s, range, out)
+    p2p_dispatch::<f64, LANES>(targets, &[0.0; 3], s, range, out)
 }
 
 #[cfg(test)]
