@@ -88,7 +88,20 @@ fn peak_gflops() -> (f64, f64, String, usize) {
         .unwrap_or("?")
         .trim()
         .to_string();
-    let avx512 = info.contains("avx512f");
+    let field = |key: &str| {
+        info.lines()
+            .find(|l| l.starts_with(key))
+            .and_then(|l| l.split(':').nth(1))
+            .map(|v| v.trim().to_string())
+    };
+    // AMD's Zen 4 (family 25, as Zen 3) runs a 512-bit instruction on its 256-bit units in two
+    // halves: four f64 lanes per FMA unit and cycle with AVX-512 as with AVX2 (Zen 5, family 26,
+    // has 512-bit units).
+    let amd_256 = field("vendor_id").as_deref() == Some("AuthenticAMD")
+        && field("cpu family")
+            .and_then(|f| f.parse::<u32>().ok())
+            .is_some_and(|f| f <= 25);
+    let avx512 = info.contains("avx512f") && !amd_256;
     let lanes = if avx512 { 8 } else { 4 };
     let flops_per_cycle = (2 * lanes * 2) as f64; // 2 FMA units × lanes × 2
     let cores = rayon::current_num_threads() as f64;
