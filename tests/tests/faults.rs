@@ -214,18 +214,7 @@ fn start_long_run(s: &Scratch, out_file: &std::path::Path) -> (std::process::Chi
         if step_replies(&rec, "structure").len() <= 20 {
             continue;
         }
-        let pids: Vec<u32> = ["aero", "propeller", "structure"]
-            .iter()
-            .filter_map(|r| {
-                rec.decode_all::<schemas::v1::ConfigureReply>(&format!("{r}/configure/reply"))
-                    .ok()?
-                    .into_iter()
-                    .next()?
-                    .1
-                    .description
-                    .map(|d| d.pid)
-            })
-            .collect();
+        let pids = recorded_pids(&rec);
         if pids.len() == 3 {
             return (coordinator, pids);
         }
@@ -368,7 +357,28 @@ fn an_interrupted_run_ends_its_nodes_and_closes_its_recording() {
             "{role}"
         );
     }
-    // Every node process has exited (a /proc entry lingers only as a zombie of a dead parent).
+    assert_exited(&pids);
+}
+
+/// The pid of each node that the recording's configure replies describe, in the order aero,
+/// propeller, structure.
+fn recorded_pids(rec: &Recording) -> Vec<u32> {
+    ["aero", "propeller", "structure"]
+        .iter()
+        .filter_map(|r| {
+            rec.decode_all::<schemas::v1::ConfigureReply>(&format!("{r}/configure/reply"))
+                .ok()?
+                .into_iter()
+                .next()?
+                .1
+                .description
+                .map(|d| d.pid)
+        })
+        .collect()
+}
+
+/// Every node process has exited (a /proc entry lingers only as a zombie of a dead parent).
+fn assert_exited(pids: &[u32]) {
     std::thread::sleep(Duration::from_millis(500));
     for pid in pids {
         let state = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
@@ -377,4 +387,67 @@ fn an_interrupted_run_ends_its_nodes_and_closes_its_recording() {
             "node {pid} still running: {state}"
         );
     }
+}
+
+/// A tmpfs of `size` mounted at `dir` for the life of the guard (the test runs as root, as CI
+/// does; where it cannot mount, it fails saying so rather than passing unchecked).
+struct Tmpfs(std::path::PathBuf);
+
+impl Tmpfs {
+    fn mount(dir: std::path::PathBuf, size: &str) -> Tmpfs {
+        std::fs::create_dir_all(&dir).expect("mount point");
+        let out = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(&dir)
+            .output()
+            .expect("running mount");
+        assert!(
+            out.status.success(),
+            "cannot mount a {size} tmpfs at {} to fill a disk (needs root): {}",
+            dir.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        Tmpfs(dir)
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+/// The recording's disk fills up mid-run (a 1 MiB tmpfs): the coordinator names the file and
+/// the cause, exits non-zero, ends its nodes, and what reached the disk reads back: the
+/// structure's steps in order without gaps up to where the writing stopped.
+#[test]
+fn a_full_disk_is_named_and_the_recording_reads_back_to_its_last_chunk() {
+    let s = Scratch::new("disk-full");
+    let disk = Tmpfs::mount(s.path("tiny"), "1M");
+    let out_file = disk.0.join("o.mcap");
+    // 10⁴ steps of 17 beam nodes: several MB of recording, more than the disk holds.
+    let case = case_with(&s, "c.toml", |c| c.replace("t_end = 0.5", "t_end = 100.0"));
+    let started = Instant::now();
+    let out = Command::new(bin("slipstream"))
+        .args(["run", &case, "--out", &out_file.to_string_lossy()])
+        .output()
+        .expect("run slipstream");
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains(&*out_file.to_string_lossy()), "{err}");
+    assert!(err.contains("No space left on device"), "{err}");
+    assert!(
+        started.elapsed() < Duration::from_secs(60),
+        "the run took {:?} to stop",
+        started.elapsed()
+    );
+    let rec = Recording::open(&out_file).expect("recording readable after the disk filled");
+    let structure = step_replies(&rec, "structure");
+    assert!(!structure.is_empty(), "no step reached the disk");
+    for (k, r) in structure.iter().enumerate() {
+        assert_eq!(r.step, k as u64, "structure steps in order without gaps");
+    }
+    let pids = recorded_pids(&rec);
+    assert_eq!(pids.len(), 3, "every node's description recorded");
+    assert_exited(&pids);
 }
