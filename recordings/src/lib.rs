@@ -9,6 +9,7 @@
 //! - metadata record [`RUN_METADATA`] with the case text, protocol version and each node's
 //!   description; the files the case references as attachments.
 
+pub mod disk;
 pub mod flatten;
 pub mod reader;
 pub mod sysid;

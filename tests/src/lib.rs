@@ -131,3 +131,31 @@ pub fn comparable_payloads(rec: &Recording) -> Vec<(String, u64, Vec<u8>)> {
         })
         .collect()
 }
+
+/// A tmpfs of `size` mounted at `dir` for the life of the guard (the test runs as root, as CI
+/// does; where it cannot mount, it fails saying so rather than passing unchecked).
+pub struct Tmpfs(pub PathBuf);
+
+impl Tmpfs {
+    pub fn mount(dir: PathBuf, size: &str) -> Tmpfs {
+        std::fs::create_dir_all(&dir).expect("mount point");
+        let out = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(&dir)
+            .output()
+            .expect("running mount");
+        assert!(
+            out.status.success(),
+            "cannot mount a {size} tmpfs at {} to fill a disk (needs root): {}",
+            dir.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        Tmpfs(dir)
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}

@@ -2,7 +2,7 @@
 //! non-zero exit, and a recording that still reads back.
 
 use recordings::Recording;
-use slipstream_tests::{bin, slipstream, stderr, step_replies, Scratch};
+use slipstream_tests::{bin, slipstream, stderr, step_replies, Scratch, Tmpfs};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -386,34 +386,6 @@ fn assert_exited(pids: &[u32]) {
             state.is_empty() || state.split_whitespace().nth(2) == Some("Z"),
             "node {pid} still running: {state}"
         );
-    }
-}
-
-/// A tmpfs of `size` mounted at `dir` for the life of the guard (the test runs as root, as CI
-/// does; where it cannot mount, it fails saying so rather than passing unchecked).
-struct Tmpfs(std::path::PathBuf);
-
-impl Tmpfs {
-    fn mount(dir: std::path::PathBuf, size: &str) -> Tmpfs {
-        std::fs::create_dir_all(&dir).expect("mount point");
-        let out = Command::new("mount")
-            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
-            .arg(&dir)
-            .output()
-            .expect("running mount");
-        assert!(
-            out.status.success(),
-            "cannot mount a {size} tmpfs at {} to fill a disk (needs root): {}",
-            dir.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        Tmpfs(dir)
-    }
-}
-
-impl Drop for Tmpfs {
-    fn drop(&mut self) {
-        let _ = Command::new("umount").arg(&self.0).status();
     }
 }
 

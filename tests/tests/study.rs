@@ -1,7 +1,7 @@
 //! `slipstream study`: a 2 × 2 matrix on the quickstart wing (tests/cases/study.toml), run over
 //! the bus, identified, and reported.
 
-use slipstream_tests::{slipstream, stderr, workspace, Scratch};
+use slipstream_tests::{slipstream, stderr, workspace, Scratch, Tmpfs};
 
 fn least_damping(json: &std::path::Path) -> f64 {
     let v: serde_json::Value =
@@ -240,4 +240,52 @@ fn a_bad_study_file_names_file_line_and_column() {
         e.contains("no modelling `nope`") && e.contains("thrust-torque"),
         "{e}"
     );
+}
+
+/// A study whose next run's recording would not fit on the disk left (a 5 MB tmpfs, after a
+/// first run of about 3.1 MB of the same modelling) does not start it: the report and the
+/// message give the free space and the expected size, from the first recording's bytes per
+/// step (the same steps here: within 10 % of its size).
+#[test]
+fn a_run_that_would_not_fit_on_the_disk_is_not_started() {
+    let s = Scratch::new("study-disk");
+    let disk = Tmpfs::mount(s.path("tiny"), "5M");
+    let out = disk.0.join("out");
+    let study = workspace().join("tests/cases/study.toml");
+    let o = slipstream(&[
+        "study",
+        study.to_str().unwrap(),
+        "--modelling",
+        "thrust",
+        "--parallel",
+        "1",
+        "--no-replay",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    let runs = out.join("runs");
+    let first = std::fs::metadata(runs.join("u18.thrust/recording.mcap"))
+        .expect("the first run recorded")
+        .len() as f64;
+    assert!(runs.join("u18.thrust/identify.json").exists(), "{err}");
+    assert!(!runs.join("u22.thrust/recording.mcap").exists(), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.contains("u22.thrust not started"))
+        .unwrap_or_else(|| panic!("no refusal: {err}"));
+    assert!(line.contains("free on the disk of"), "{line}");
+    assert!(line.contains("u18.thrust's bytes per step"), "{line}");
+    let mb: f64 = line
+        .split("would take about ")
+        .nth(1)
+        .and_then(|t| t.split(" MB").next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no size in MB: {line}"));
+    assert!(
+        (mb * 1e6 - first).abs() < 0.1 * first,
+        "expected {mb} MB against the first recording's {first} bytes"
+    );
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(report.contains("not started"), "{report}");
 }

@@ -534,7 +534,13 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
     queue.reverse();
     while !queue.is_empty() || !running.is_empty() {
         while running.len() < parallel {
-            let Some(o) = queue.pop() else { break };
+            let Some(mut o) = queue.pop() else { break };
+            if let Err(why) = room_for(&o, &outcomes, &running, &opts.out) {
+                eprintln!("slipstream study: {} not started: {why}", o.run.name);
+                o.error = Some(format!("not started: {why}"));
+                outcomes.push(o);
+                continue;
+            }
             let log = std::fs::File::create(o.dir.join("run.log"))
                 .with_context(|| format!("cannot write {}", o.dir.join("run.log").display()))?;
             let child = Command::new(&exe)
@@ -612,6 +618,65 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
     let path = report::write(study_path, &study, opts, &outcomes)?;
     eprintln!("slipstream study: wrote {}", path.display());
     Ok(path)
+}
+
+/// Steps of a run (its recording grows with them).
+fn steps(r: &PlannedRun) -> f64 {
+    ((r.t_end - r.t0) / r.dt).max(1.0)
+}
+
+/// The bytes `o`'s recording is expected to take: the most bytes per step of this study's
+/// recordings of the same modelling (done now or kept from before), times its steps; with the
+/// run that gave the rate. None before any such recording exists.
+fn expected_bytes(o: &RunOutcome, done: &[RunOutcome]) -> Option<(u64, String)> {
+    done.iter()
+        .filter(|d| d.run.modelling == o.run.modelling && d.error.is_none())
+        .filter_map(|d| {
+            let size = std::fs::metadata(d.recording()).ok()?.len();
+            Some((size as f64 / steps(&d.run), d.run.name.clone()))
+        })
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(per_step, name)| ((per_step * steps(&o.run)) as u64, name))
+}
+
+/// Whether the output folder's disk has room for `o`'s recording beside what the runs in
+/// progress will still write (each at its expected size), with 5 % and 1 MB to spare: a run
+/// that fills the disk fails hours in (its recording kept up to the last chunk), so it is
+/// not started. Unknown sizes or free space let the run start.
+fn room_for(
+    o: &RunOutcome,
+    done: &[RunOutcome],
+    running: &[(RunOutcome, Child, Instant)],
+    out: &Path,
+) -> std::result::Result<(), String> {
+    use recordings::disk::{free_bytes, human};
+    let (Some((need, like)), Some(free)) = (expected_bytes(o, done), free_bytes(out)) else {
+        return Ok(());
+    };
+    let pending: u64 = running
+        .iter()
+        .filter_map(|(r, _, _)| {
+            let (total, _) = expected_bytes(r, done)?;
+            let now = std::fs::metadata(r.recording()).map_or(0, |m| m.len());
+            Some(total.saturating_sub(now))
+        })
+        .sum();
+    let want = ((need + pending) as f64 * 1.05) as u64 + 1_000_000;
+    if free >= want {
+        return Ok(());
+    }
+    let also = if pending > 0 {
+        format!(", and the runs in progress about {} more", human(pending))
+    } else {
+        String::new()
+    };
+    Err(format!(
+        "{} free on the disk of {}, and its recording would take about {} (at {}'s bytes per step){also}",
+        human(free),
+        out.display(),
+        human(need),
+        like
+    ))
 }
 
 /// Keep the items named in `wanted` (all when it is empty); an unknown name is an error listing
