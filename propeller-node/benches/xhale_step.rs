@@ -190,15 +190,27 @@ fn main() {
         let tb = t0.elapsed().as_secs_f64();
         let tv = tree.induced(targets);
         let tt = t0.elapsed().as_secs_f64();
+        // The same sum 25 times more: the fastest and the median, steadier figures on a shared
+        // machine than one run.
+        let mut reps: Vec<f64> = (0..25)
+            .map(|_| {
+                let t = Instant::now();
+                std::hint::black_box(Tree::build(src, theta).induced(targets));
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        reps.sort_by(f64::total_cmp);
         let t1 = Instant::now();
         let d = induced_direct(targets, src);
         let td = t1.elapsed().as_secs_f64();
         let (eu, eg) = propeller_node::vpm::relative_rms(&d, &tv);
         println!(
-            "wake sum ({n} particle targets, {} sources): tree θ = {theta} {:.1} ms (build {:.1} ms), direct {:.1} ms; tree error vs direct: u {:.2e}, ∇u {:.2e} (relative RMS)",
+            "wake sum ({n} particle targets, {} sources): tree θ = {theta} {:.1} ms (build {:.1} ms; of 25 more: fastest {:.1}, median {:.1} ms), direct {:.1} ms; tree error vs direct: u {:.2e}, ∇u {:.2e} (relative RMS)",
             x.len(),
             tt * 1e3,
             tb * 1e3,
+            reps[0],
+            reps[12],
             td * 1e3,
             eu,
             eg

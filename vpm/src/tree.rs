@@ -222,11 +222,12 @@ struct Cell {
 fn kdtree(x: &[[f64; 3]], leaf: usize) -> (Vec<Cell>, Vec<usize>) {
     let n = x.len();
     let mut idx: Vec<usize> = (0..n).collect();
-    let mut cells = Vec::new();
-    if n > 0 {
-        bisect(&mut cells, &mut idx, 0, n, x, leaf, 0);
-    }
-    for c in cells.iter_mut() {
+    let mut cells = if n > 0 {
+        bisect(&mut idx, 0, x, leaf, 0)
+    } else {
+        Vec::new()
+    };
+    cells.par_iter_mut().for_each(|c| {
         let r2 = idx[c.start..c.end].iter().fold(0.0f64, |m, &i| {
             let d = [
                 x[i][0] - c.center[0],
@@ -236,7 +237,7 @@ fn kdtree(x: &[[f64; 3]], leaf: usize) -> (Vec<Cell>, Vec<usize>) {
             m.max(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
         });
         c.radius = r2.sqrt();
-    }
+    });
     (cells, idx)
 }
 
@@ -252,18 +253,18 @@ fn bounds(x: &[[f64; 3]], idx: &[usize]) -> ([f64; 3], [f64; 3]) {
     (lo, hi)
 }
 
-fn bisect(
-    cells: &mut Vec<Cell>,
-    idx: &mut [usize],
-    start: usize,
-    end: usize,
-    x: &[[f64; 3]],
-    leaf: usize,
-    depth: usize,
-) -> usize {
-    let me = cells.len();
-    let (lo, hi) = bounds(x, &idx[start..end]);
-    cells.push(Cell {
+/// Cells of more points than this split their halves in parallel (the same cells in the same
+/// order as one thread's). With the radii found in parallel too, the X-HALE wake's tree sum
+/// (benches/xhale_step.rs, fastest of 25) took 37.3–40.7 against 40.5–43.1 ms (four
+/// alternated runs).
+const PAR_SPLIT: usize = 4096;
+
+/// The cells of the points `idx` (the tree's order from `start`), parents first: each cell is
+/// followed by its first child's subtree, then its second's. Returns them with indices from 0.
+fn bisect(idx: &mut [usize], start: usize, x: &[[f64; 3]], leaf: usize, depth: usize) -> Vec<Cell> {
+    let n = idx.len();
+    let (lo, hi) = bounds(x, idx);
+    let mut cells = vec![Cell {
         center: [
             0.5 * (lo[0] + hi[0]),
             0.5 * (lo[1] + hi[1]),
@@ -272,36 +273,53 @@ fn bisect(
         radius: 0.0,
         sigma_max: 0.0,
         start,
-        end,
+        end: start + n,
         children: Vec::new(),
-    });
-    let n = end - start;
+    }];
     if n <= leaf || depth >= MAX_DEPTH {
-        return me;
+        return cells;
     }
     let axis = (0..3)
         .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
         .unwrap_or(0);
-    let half = (n / 2).div_ceil(8) * 8;
-    let mid = start + half.min(n - 1);
+    let half = ((n / 2).div_ceil(8) * 8).min(n - 1);
     // Partitioned about the median of (coordinate, index), compared as integers (the
     // coordinate's bits made monotone, f64::total_cmp's order): the halves, and the order, are
     // functions of the input alone.
-    let mut keys: Vec<(i64, usize)> = idx[start..end]
+    let mut keys: Vec<(i64, usize)> = idx
         .iter()
         .map(|&i| {
             let b = x[i][axis].to_bits() as i64;
             (b ^ (((b >> 63) as u64) >> 1) as i64, i)
         })
         .collect();
-    keys.select_nth_unstable(mid - start);
-    for (slot, (_, i)) in idx[start..end].iter_mut().zip(keys) {
+    keys.select_nth_unstable(half);
+    for (slot, (_, i)) in idx.iter_mut().zip(keys) {
         *slot = i;
     }
-    let a = bisect(cells, idx, start, mid, x, leaf, depth + 1);
-    let b = bisect(cells, idx, mid, end, x, leaf, depth + 1);
-    cells[me].children = vec![a, b];
-    me
+    let (l, r) = idx.split_at_mut(half);
+    let (left, right) = if n > PAR_SPLIT {
+        rayon::join(
+            || bisect(l, start, x, leaf, depth + 1),
+            || bisect(r, start + half, x, leaf, depth + 1),
+        )
+    } else {
+        (
+            bisect(l, start, x, leaf, depth + 1),
+            bisect(r, start + half, x, leaf, depth + 1),
+        )
+    };
+    let (a, b) = (1, 1 + left.len());
+    cells[0].children = vec![a, b];
+    for (base, sub) in [(a, left), (b, right)] {
+        cells.extend(sub.into_iter().map(|mut c| {
+            for ch in c.children.iter_mut() {
+                *ch += base;
+            }
+            c
+        }));
+    }
+    cells
 }
 
 /// A binary tree over a set of sources with their multipole coefficients.
