@@ -20,14 +20,15 @@
 //!   (`Real::RHO_CUT`).
 //!
 //! [`p2p_induced`] sums many sources at once: sources in structure-of-arrays form ([`SoaSources`]),
-//! eight at a time (sixteen in f32, [`LANES_F32`]) in a block whose lane loops are branch-free (the block's near/series case is
-//! chosen once per block, at compile time in [`factors_in`]) so that the compiler vectorises
-//! them, compiled for AVX-512F, for AVX2 + FMA and for the baseline target and selected at run
-//! time (`is_x86_feature_detected!`). A block's sums are eleven lane accumulators: ∂u_z/∂z is
-//! taken from the trace, zero pair by pair (ε_iji = 0 and (α × r)·r = 0), so that the
-//! accumulators and the block's values fit the sixteen AVX2 vector registers with fewer spills
-//! (the far-field block: 18 % fewer instructions, callgrind). [`p2p_leaf_f32`] is the same sum
-//! in single precision for the tree's near field, positions relative to a target group's centre.
+//! eight at a time (sixteen in f32, [`LANES_F32`]: 512 bits of each quantity either way) in a
+//! block whose lane loops are branch-free (the block's near/series case is chosen once per
+//! block, at compile time in [`factors_in`]) so that the compiler vectorises them, compiled for
+//! AVX-512F, for AVX2 + FMA and for the baseline target and selected at run time
+//! (`is_x86_feature_detected!`). A block's sums are eleven lane accumulators: ∂u_z/∂z is taken
+//! from the trace, zero pair by pair (ε_iji = 0 and (α × r)·r = 0), so that the accumulators
+//! and the block's values spill less (the far-field block: 18 % fewer instructions, callgrind;
+//! one AVX-512 register per accumulator, two AVX2 ones). [`p2p_leaf_f32`] is the same sum in
+//! single precision for the tree's near field, positions relative to a target group's centre.
 
 use std::f64::consts::PI;
 
