@@ -165,6 +165,7 @@ impl BoundSegments {
     }
 
     /// Vertex offsets p − v and distances |p − v|.
+    #[inline(always)]
     fn offsets(&self, p: &Vector3<f64>, w: &mut Scratch) {
         let n = self.x.len();
         let [rx, ry, rz, rn] = &mut w.r;
@@ -244,10 +245,21 @@ impl BoundSegments {
         }
     }
 
-    /// Every segment's velocity at `p` (or its component along `normal`) into the scratch.
-    /// The spanwise pass also evaluates the unused pairs (last vertex of a row, first of the
-    /// next), which no ring reads.
-    fn evaluate(
+    simd_dispatch! {
+        /// Every segment's velocity at `p` (or its component along `normal`) into the scratch.
+        /// The spanwise pass also evaluates the unused pairs (last vertex of a row, first of
+        /// the next), which no ring reads.
+        fn evaluate = BoundSegments => evaluate_gen(
+            &self,
+            p: &Vector3<f64>,
+            core: f64,
+            normal: Option<&Vector3<f64>>,
+            w: &mut Scratch
+        )
+    }
+
+    #[inline(always)]
+    fn evaluate_gen(
         &self,
         p: &Vector3<f64>,
         core: f64,

@@ -98,9 +98,21 @@ impl SegmentArrays {
         self.ax.is_empty()
     }
 
-    /// Σ_k Γ_k·v_k(p) over segments s0..s1 with circulations `gamma[k]`: the kernels in
-    /// vectorisable chunks, then summed in index order (reproducible).
-    pub fn sum_velocity(
+    simd_dispatch! {
+        /// Σ_k Γ_k·v_k(p) over segments s0..s1 with circulations `gamma[k]`: the kernels in
+        /// vectorisable chunks, then summed in index order (reproducible).
+        pub fn sum_velocity = SegmentArrays => sum_velocity_gen(
+            &self,
+            p: &Vector3<f64>,
+            core: f64,
+            s0: usize,
+            s1: usize,
+            gamma: &[f64]
+        ) -> Vector3<f64>
+    }
+
+    #[inline(always)]
+    fn sum_velocity_gen(
         &self,
         p: &Vector3<f64>,
         core: f64,

@@ -9,6 +9,37 @@
 //! (Kutta condition); solve for the bound circulation; compute the loads with
 //! ∂Γ/∂t ≈ (Γ_k − Γ_{k−1})/dt; transfer them to the nodes.
 
+/// A method `$name` that runs `$gen` compiled for AVX-512F or for AVX2 where the CPU has them
+/// (chosen at run time), else the baseline build: the same operations in wider registers (no
+/// fused multiply-add), so the same bits on every instruction set.
+macro_rules! simd_dispatch {
+    ($(#[$m:meta])* $vis:vis fn $name:ident = $ty:ty => $gen:ident(&self $(, $a:ident: $t:ty)*) $(-> $r:ty)?) => {
+        $(#[$m])*
+        $vis fn $name(&self $(, $a: $t)*) $(-> $r)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f")]
+                unsafe fn avx512(s: &$ty $(, $a: $t)*) $(-> $r)? {
+                    s.$gen($($a),*)
+                }
+                #[target_feature(enable = "avx2")]
+                unsafe fn avx2(s: &$ty $(, $a: $t)*) $(-> $r)? {
+                    s.$gen($($a),*)
+                }
+                if is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has the features the function is compiled for.
+                    return unsafe { avx512(self $(, $a)*) };
+                }
+                if is_x86_feature_detected!("avx2") {
+                    // SAFETY: as above.
+                    return unsafe { avx2(self $(, $a)*) };
+                }
+            }
+            self.$gen($($a),*)
+        }
+    };
+}
+
 pub mod aic;
 pub mod induced;
 pub mod lattice;
