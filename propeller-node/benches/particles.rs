@@ -75,25 +75,17 @@ fn field(n: usize, kind: Kind) -> Field {
 
 fn peak_gflops() -> (f64, f64, String, usize) {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let mhz = info
-        .lines()
-        .find(|l| l.starts_with("cpu MHz"))
-        .and_then(|l| l.split(':').nth(1))
-        .and_then(|v| v.trim().parse::<f64>().ok())
-        .unwrap_or(0.0);
-    let model = info
-        .lines()
-        .find(|l| l.starts_with("model name"))
-        .and_then(|l| l.split(':').nth(1))
-        .unwrap_or("?")
-        .trim()
-        .to_string();
+    // The first line of /proc/cpuinfo starting with `key`, its value.
     let field = |key: &str| {
         info.lines()
             .find(|l| l.starts_with(key))
             .and_then(|l| l.split(':').nth(1))
             .map(|v| v.trim().to_string())
     };
+    let mhz = field("cpu MHz")
+        .and_then(|v| v.parse::<f64>().ok())
+        .unwrap_or(0.0);
+    let model = field("model name").unwrap_or_else(|| "?".into());
     // AMD's Zen 4 (family 25, as Zen 3) runs a 512-bit instruction on its 256-bit units in two
     // halves: four f64 lanes per FMA unit and cycle with AVX-512 as with AVX2 (Zen 5, family 26,
     // has 512-bit units).

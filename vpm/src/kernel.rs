@@ -37,9 +37,11 @@ const INV_4PI: f64 = 1.0 / (4.0 * PI);
 /// Beyond ρ = 8.5 the kernel is the singular one (q = 1 to 2e-15).
 pub const RHO_FAR: f64 = 8.5;
 const RHO_SERIES: f64 = 0.5;
-/// Lanes per block of sources in double precision, and in single precision: 512 bits of each
-/// quantity per block either way (one AVX-512 register, two AVX2 ones). In f32 with eight
-/// lanes the AVX-512 build used 256-bit registers only; sixteen took the X-HALE wake's tree sum
+/// Lanes per block of sources in double precision: 512 bits of each quantity per block (one
+/// AVX-512 register, two AVX2 ones).
+pub const LANES: usize = 8;
+/// Lanes per block of the single-precision near field, 512 bits as [`LANES`]. With eight the
+/// AVX-512 build used 256-bit registers only; sixteen took the X-HALE wake's tree sum
 /// (benches/xhale_step.rs) from 80–93 to 41–58 ms and the five-propeller step from 150–167 to
 /// 93–121 ms (four alternated runs on this Zen 4, whose 512-bit operations issue as one
 /// instruction; 32 lanes: 136–137 ms against 97–118). The AVX2 build pays for it (forced on the
@@ -47,8 +49,6 @@ const RHO_SERIES: f64 = 0.5;
 /// accumulators now two registers each); the same lanes on every instruction set keep the
 /// sums' order, and so their bits, the same on AVX-512 and AVX2 machines, which replaying a
 /// recording on another host relies on.
-pub const LANES: usize = 8;
-/// Lanes per block of the single-precision near field.
 pub const LANES_F32: usize = 16;
 
 /// Chebyshev coefficients c₀…c₁₄ of X(ρ) = exp(ρ²/2)·erfc(ρ/√2) in t ∈ [−1, 1], where
