@@ -35,7 +35,7 @@ use crate::hub_loads::HubResult;
 use crate::inertia::{inertial_loads, RotorMasses};
 use crate::kinematics::{HubMotion, Mount, NodeMotion, Reference, V3};
 use crate::rotor::{BladePose, Rotor};
-use crate::vpm::direct::{induced_direct, induced_direct_soa};
+use crate::vpm::direct::{induced_direct_about, induced_direct_soa};
 use crate::vpm::kernel::SoaSources;
 use crate::vpm::particles::Particles;
 use crate::vpm::segments::Segments;
@@ -754,9 +754,18 @@ impl LlVvp {
             }
             lines.push(rl);
         }
-        // The few blade points (≈ 20 per blade) by the direct sum: no tree error at the blades.
-        let base: Vec<V3> = induced_direct_soa(&targets, &blade_src)
+        // The few blade points (≈ 20 per blade) by the direct sum (no tree error at the blades),
+        // each rotor's in single precision about its hub.
+        let mut groups = Vec::with_capacity(poses.len());
+        let mut k = 0;
+        for (rot, pose) in self.rotors.iter().zip(&poses) {
+            let n = rot.blades * (rot.stations.len() + rot.edges.len());
+            groups.push((&targets[k..k + n], [pose.hub.x, pose.hub.y, pose.hub.z]));
+            k += n;
+        }
+        let base: Vec<V3> = induced_direct_about(&groups, &blade_src)
             .iter()
+            .flatten()
             .map(|i| self.freestream + V3::from(i.u))
             .collect();
         let node_air = |air: &[V3], ri: usize, b: usize, j: usize| {
@@ -981,11 +990,11 @@ impl LlVvp {
         let hms = self.motions(nodes)?;
         let poses = self.poses_at(t, &hms);
         let seg = self.bound_segments(&poses);
-        let ind = induced_direct(points, self.state.particles.sources());
+        let ind = crate::vpm::direct::velocity_direct(points, self.state.particles.sources());
         Ok(points
             .iter()
             .zip(ind)
-            .map(|(p, i)| V3::from(i.u) + V3::from(seg.velocity(p)))
+            .map(|(p, u)| V3::from(u) + V3::from(seg.velocity(p)))
             .collect())
     }
 
