@@ -68,12 +68,22 @@ fn lattice() -> v1::LiftingSurfaceVorticity {
     }
 }
 
+/// `nodes.propeller.config.theta` of the coupled X-HALE case.
+fn case_theta() -> f64 {
+    let case: toml::Value =
+        toml::from_str(include_str!("../../cases/xhale-coupled.toml")).expect("xhale-coupled.toml");
+    case["nodes"]["propeller"]["config"]["theta"]
+        .as_float()
+        .expect("cases/xhale-coupled.toml sets nodes.propeller.config.theta")
+}
+
 fn main() {
-    // SLIPSTREAM_BENCH_THETA overrides the tree's opening angle (default: the model's).
+    // The tree's opening angle of the coupled X-HALE case (cases/xhale-coupled.toml, the run
+    // this step stands for); SLIPSTREAM_BENCH_THETA overrides it.
     let theta = std::env::var("SLIPSTREAM_BENCH_THETA")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or_else(propeller_node::config::defaults::theta);
+        .unwrap_or_else(case_theta);
     let mut cfg = format!("substeps = 2\ncore_radius = 0.0195\ncutoff_x = 0.6\ntheta = {theta}\n");
     for (i, y) in [-2.0, -1.0, 0.0, 1.0, 2.0].iter().enumerate() {
         cfg += &format!(
@@ -106,55 +116,84 @@ fn main() {
     let mut c = Factory.configure(&req).expect("configure");
     let dt = 2e-3; // structural step; propeller sub-step 1e-3 s = T_P/10 at 6000 RPM
     let lat = lattice();
+    let request = |k: u64| v1::StepRequest {
+        step: k,
+        t: k as f64 * dt,
+        dt,
+        inputs: Some(v1::Exchange {
+            beam_state: Some(beam()),
+            vorticity: Some(lat.clone()),
+            ..Default::default()
+        }),
+        ..Default::default()
+    };
+    let metric = |out: &schemas::component::StepOutput, name: &str| {
+        out.metrics
+            .iter()
+            .find(|m| m.0 == name)
+            .map_or(0.0, |m| m.1)
+    };
+    // The wake grows from the blades until it holds about 10⁴ particles.
     let mut k = 0u64;
     let mut last;
-    let mut times = Vec::new();
-    let mut field;
     loop {
-        let req = v1::StepRequest {
-            step: k,
-            t: k as f64 * dt,
-            dt,
-            inputs: Some(v1::Exchange {
-                beam_state: Some(beam()),
-                vorticity: Some(lat.clone()),
-                ..Default::default()
-            }),
-            ..Default::default()
-        };
         let t = Instant::now();
-        let out = c.step(&req).expect("step");
+        let out = c.step(&request(k)).expect("step");
         let el = t.elapsed().as_secs_f64();
-        let n = out
-            .metrics
-            .iter()
-            .find(|m| m.0 == "particles")
-            .map_or(0.0, |m| m.1);
-        let nl = out
-            .metrics
-            .iter()
-            .find(|m| m.0 == "lattice_particles")
-            .map_or(0.0, |m| m.1);
-        if n >= 9_000.0 {
-            times.push(el);
-        }
-        if k.is_multiple_of(5) || times.len() == 1 {
+        last = metric(&out, "particles");
+        if k.is_multiple_of(5) {
             println!(
-                "step {k:3}: {n:6} particles, {nl:6} lattice particles, {:.1} ms",
+                "step {k:3}: {last:6} particles, {:6} lattice particles, {:.1} ms",
+                metric(&out, "lattice_particles"),
                 el * 1e3
             );
         }
-        last = n;
-        field = out.outputs.particles.clone();
         k += 1;
-        if times.len() >= 5 || k > 200 {
+        if last >= 10_000.0 || k > 200 {
             break;
         }
     }
+    // The next step, from the same state REPS times: the fastest and the median of the same
+    // work (a shared machine only ever adds time), and whether every repetition gave the same
+    // hub loads (the step is deterministic).
+    const REPS: usize = 15;
+    let saved = c.save_state().expect("save state");
+    let mut times = Vec::new();
+    let mut first: Option<Vec<u8>> = None;
+    let mut same = true;
+    let mut field = None;
+    let mut hubs = Vec::new();
+    for _ in 0..REPS {
+        c.restore_state(&saved).expect("restore state");
+        let t = Instant::now();
+        let out = c.step(&request(k)).expect("step");
+        times.push(t.elapsed().as_secs_f64());
+        let loads = prost::Message::encode_to_vec(&v1::Exchange {
+            loads: out.outputs.loads.clone(),
+            ..Default::default()
+        });
+        same &= first.get_or_insert_with(|| loads.clone()) == &loads;
+        field = out.outputs.particles.clone();
+        hubs = out.outputs.hub_loads.clone().map_or(Vec::new(), |h| h.hubs);
+    }
+    println!(
+        "step {k}: thrust {} N, torque {} N·m",
+        hubs.iter()
+            .map(|h| format!("{}={:.9}", h.name, h.thrust))
+            .collect::<Vec<_>>()
+            .join(" "),
+        hubs.iter()
+            .map(|h| format!("{:.9}", h.torque))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
     // The tree's error on the wake: the last step's particles and the lattice as sources, the
     // particles as targets, tree at the default θ against the direct sum (velocity and gradient).
     if let Some(p) = field {
-        use propeller_node::vpm::{direct::induced_direct, tree::Tree, Sources};
+        use propeller_node::vpm::direct::{
+            induced_direct, induced_direct_about, induced_direct_soa,
+        };
+        use propeller_node::vpm::{tree::Tree, Sources};
         let latp = propeller_node::lattice::lattice_particles(&lat, 0.0195).expect("lattice");
         let n = p.count as usize;
         let mut x: Vec<[f64; 3]> = (0..n)
@@ -215,10 +254,57 @@ fn main() {
             eu,
             eg
         );
+        // The blade points' sum (a sub-step's air at the blades): 18 points along the two
+        // blades of each hub against every source, in f64 and in f32 about each hub, alternated
+        // 25 times.
+        let soa = propeller_node::vpm::kernel::SoaSources::new(src);
+        let hubs: Vec<[f64; 3]> = (0..5).map(|i| [-0.2574, i as f64 - 2.0, -0.023]).collect();
+        let points: Vec<Vec<[f64; 3]>> = hubs
+            .iter()
+            .map(|h| {
+                (0..18)
+                    .map(|j| {
+                        let r = 0.015 * (j % 9 + 1) as f64 * if j < 9 { 1.0 } else { -1.0 };
+                        [h[0], h[1] + 0.8 * r, h[2] + 0.6 * r]
+                    })
+                    .collect()
+            })
+            .collect();
+        let flat: Vec<[f64; 3]> = points.iter().flatten().copied().collect();
+        let groups: Vec<(&[[f64; 3]], [f64; 3])> = points
+            .iter()
+            .zip(&hubs)
+            .map(|(p, h)| (p.as_slice(), *h))
+            .collect();
+        let (mut t64, mut t32) = (Vec::new(), Vec::new());
+        for _ in 0..25 {
+            let t = Instant::now();
+            std::hint::black_box(induced_direct_soa(&flat, &soa));
+            t64.push(t.elapsed().as_secs_f64() * 1e3);
+            let t = Instant::now();
+            std::hint::black_box(induced_direct_about(&groups, &soa));
+            t32.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        t64.sort_by(f64::total_cmp);
+        t32.sort_by(f64::total_cmp);
+        let f64s = induced_direct_soa(&flat, &soa);
+        let f32s: Vec<_> = induced_direct_about(&groups, &soa).concat();
+        let (du, dg) = propeller_node::vpm::relative_rms(&f64s, &f32s);
+        println!(
+            "blade points ({} targets, {} sources): direct f64 fastest {:.2}, median {:.2} ms; f32 about each hub fastest {:.2}, median {:.2} ms; difference u {du:.1e}, ∇u {dg:.1e} (relative RMS)",
+            flat.len(),
+            soa.len(),
+            t64[0],
+            t64[12],
+            t32[0],
+            t32[12]
+        );
     }
     times.sort_by(f64::total_cmp);
     println!(
-        "five X-HALE propellers, ~{last} particles: one structural step (2 sub-steps) median {:.1} ms (goal < 100 ms on 2 cores)",
-        times.get(times.len() / 2).copied().unwrap_or(f64::NAN) * 1e3
+        "five X-HALE propellers, {last} particles: one structural step (2 sub-steps) from the same state {REPS} times: fastest {:.1} ms, median {:.1} ms (goal < 100 ms on 2 cores); hub loads the same every time: {}",
+        times[0] * 1e3,
+        times[REPS / 2] * 1e3,
+        if same { "yes" } else { "NO" }
     );
 }
