@@ -419,7 +419,13 @@ impl LlVvpComponent {
 
     fn lattice(&self, inputs: Option<&v1::Exchange>) -> Result<Particles, PropellerError> {
         match inputs.and_then(|x| x.vorticity.as_ref()) {
-            Some(v) => lattice_particles(v, self.model.cfg.core_radius),
+            Some(v) => lattice_particles(
+                v,
+                self.model
+                    .cfg
+                    .lattice_core
+                    .unwrap_or(self.model.cfg.core_radius),
+            ),
             None => Ok(Particles::default()),
         }
     }

@@ -88,6 +88,11 @@ pub struct LlVvpConfig {
     /// Core radius of the blade bound vortices, m.
     #[serde(default = "defaults::segment_core")]
     pub segment_core: f64,
+    /// Core σ of the particles the aero lattice and wake become (`lattice.rs`), m: the
+    /// regularisation of their velocity at the propeller's particles and blades. Default: the
+    /// particles' `core_radius`. The surface's own vortex core is used where larger.
+    #[serde(default)]
+    pub lattice_core: Option<f64>,
     /// The propellers.
     pub propellers: Vec<LlVvpPropeller>,
 }
@@ -283,6 +288,9 @@ impl LlVvp {
         pos(cfg.theta, "theta")?;
         pos(cfg.max_strength, "max_strength")?;
         pos(cfg.segment_core, "segment_core")?;
+        if let Some(c) = cfg.lattice_core {
+            pos(c, "lattice_core")?;
+        }
         if cfg.substeps == 0 {
             return Err(config_err("substeps must be at least 1"));
         }

@@ -49,7 +49,9 @@ pub fn induced_direct_about(
         .iter()
         .map(|(t, _)| vec![Induced::default(); t.len()])
         .collect();
-    let tasks: Vec<(usize, &[[f64; 3]], &mut [Induced])> = out
+    // (group, its targets of the task, their fields)
+    type Task<'a> = (usize, &'a [[f64; 3]], &'a mut [Induced]);
+    let tasks: Vec<Task<'_>> = out
         .iter_mut()
         .zip(groups)
         .enumerate()
