@@ -21,13 +21,14 @@ use std::time::Instant;
 
 const STEPS: u64 = 2000;
 
-fn case_text() -> String {
+fn case_text(scheme: &str) -> String {
     format!(
         r#"
 [run]
 name = "coupling-bench"
 t_end = {}
 dt = 0.001
+scheme = "{scheme}"
 [environment]
 freestream = [25.0, 0.0, 0.0]
 air_density = 0.0889
@@ -60,12 +61,12 @@ fn target_dir() -> PathBuf {
         .to_path_buf()
 }
 
-fn over_zenoh(case: &LoadedCase, out: &Path) -> (f64, f64) {
+fn over_zenoh(case: &LoadedCase, out: &Path, tag: &str) -> (f64, f64) {
     let opts = RunOptions {
         out: out.to_path_buf(),
         listen: None,
         no_spawn: false,
-        run_id: Some(format!("bench-{}", std::process::id())),
+        run_id: Some(format!("bench-{}-{tag}", std::process::id())),
         progress: false,
         node_program: Some(target_dir().join("slipstream")),
         resume: None,
@@ -170,26 +171,38 @@ fn main() {
     runtime::init_logging();
     let dir = std::env::temp_dir().join(format!("slipstream-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let case = LoadedCase::parse(&dir.join("bench.toml"), case_text()).unwrap();
+    let case = LoadedCase::parse(&dir.join("bench.toml"), case_text("gauss-seidel")).unwrap();
+    let jacobi = LoadedCase::parse(&dir.join("jacobi.toml"), case_text("jacobi")).unwrap();
     let local = in_process(&case, &dir.join("inproc.mcap"));
-    let (zenoh, startup) = over_zenoh(&case, &dir.join("zenoh.mcap"));
+    let (zenoh, startup) = over_zenoh(&case, &dir.join("zenoh.mcap"), "gs");
+    // Jacobi: the three requests of a step in flight at once, one round trip per step.
+    let (zenoh_j, _) = over_zenoh(&jacobi, &dir.join("jacobi.mcap"), "jacobi");
     println!("coupling overhead, quickstart topology (3 null nodes, 17 beam nodes), {STEPS} steps");
     println!(
-        "  over zenoh (3 processes + coordinator): median {:8.1} µs/step",
+        "  over zenoh (3 processes + coordinator), Gauss-Seidel (the default): median {:8.1} µs/step",
         zenoh * 1e6
     );
     println!(
-        "  in one process (same protocol, no bus): median {:8.1} µs/step",
+        "  over zenoh, Jacobi (three requests in flight):                   median {:8.1} µs/step",
+        zenoh_j * 1e6
+    );
+    println!(
+        "  in one process (same protocol, no bus), Gauss-Seidel:            median {:8.1} µs/step",
         local * 1e6
     );
-    println!("  ratio zenoh / in-process: {:.1}", zenoh / local);
+    println!(
+        "  ratio zenoh / in-process (Gauss-Seidel): {:.1}",
+        zenoh / local
+    );
     println!(
         "  start-up (spawn, join, describe, configure): {:.3} s",
         startup
     );
+    let verdict = |t: f64| if t < 300e-6 { "met" } else { "NOT met" };
     println!(
-        "  goal: < 300 µs/step over zenoh — {}",
-        if zenoh < 300e-6 { "met" } else { "NOT met" }
+        "  goal: < 300 µs/step over zenoh — Gauss-Seidel {}, Jacobi {}",
+        verdict(zenoh),
+        verdict(zenoh_j)
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
