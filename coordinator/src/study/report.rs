@@ -13,7 +13,16 @@ pub struct IdMode {
     pub frequency_hz: f64,
     pub damping_ratio: f64,
     pub eigenvalue: (f64, f64),
+    /// Norm of the mode's column of C·E (how strongly the outputs see it), when given.
+    pub output_norm: Option<f64>,
 }
+
+/// Modes whose output norm is below this fraction of the run's largest are left out of the
+/// least damping (the flutter line): weakly observed, their damping is the least certain. In
+/// the quick matrix of 2026-12-21 this dropped an 18.7 Hz mode (2 % of the largest norm,
+/// ζ = −0.0095) that alone made u13.5-6000.aero-gyro look unstable while its tip's mode had
+/// ζ = +0.086, and a 52 Hz mode (0.3 %); every other mode there was above 8 %.
+pub const OBSERVED: f64 = 0.05;
 
 /// Modes from `slipstream identify --json`.
 pub fn modes(path: &Path) -> Result<Vec<IdMode>> {
@@ -31,6 +40,7 @@ pub fn modes(path: &Path) -> Result<Vec<IdMode>> {
                 frequency_hz: m["frequency_hz"].as_f64()?,
                 damping_ratio: m["damping_ratio"].as_f64()?,
                 eigenvalue: (m["eigenvalue"][0].as_f64()?, m["eigenvalue"][1].as_f64()?),
+                output_norm: m["output_norm"].as_f64(),
             })
         })
         .collect())
@@ -47,6 +57,20 @@ pub fn flutter_speed(points: &[(f64, f64)]) -> Option<f64> {
     })
 }
 
+/// The least damping ratio of the modes the outputs see at least [`OBSERVED`] as strongly as
+/// the most observed one (all modes where the norms are not given).
+pub fn least_damping(modes: &[IdMode]) -> Option<f64> {
+    let largest = modes
+        .iter()
+        .filter_map(|m| m.output_norm)
+        .fold(0.0f64, f64::max);
+    modes
+        .iter()
+        .filter(|m| m.output_norm.is_none_or(|n| n >= OBSERVED * largest))
+        .map(|m| m.damping_ratio)
+        .min_by(|a, b| a.total_cmp(b))
+}
+
 struct RunData<'a> {
     o: &'a RunOutcome,
     hist: Option<History>,
@@ -58,10 +82,7 @@ struct RunData<'a> {
 
 impl RunData<'_> {
     fn least_damping(&self) -> Option<f64> {
-        self.modes
-            .iter()
-            .map(|m| m.damping_ratio)
-            .min_by(|a, b| a.total_cmp(b))
+        least_damping(&self.modes)
     }
 }
 
@@ -505,7 +526,7 @@ pub fn write(
 
     // Flutter speed per modelling and RPM.
     writeln!(r, "\n## Flutter speed\n")?;
-    writeln!(r, "Least damping ratio of the identified modes at each speed, and the speed where it crosses zero (linear interpolation between the last stable and the first unstable speed).\n")?;
+    writeln!(r, "Least damping ratio of the identified modes at each speed (of the modes whose output norm is at least {:.0} % of the run's largest: weakly observed modes are left out), and the speed where it crosses zero (linear interpolation between the last stable and the first unstable speed).\n", 100.0 * OBSERVED)?;
     let mut by_rpm: BTreeMap<String, Vec<&super::Condition>> = BTreeMap::new();
     for c in &study.condition {
         by_rpm
@@ -766,5 +787,33 @@ mod tests {
         let f = flutter_speed(&[(14.0, -0.02), (10.0, 0.02), (8.0, 0.05)]).unwrap();
         assert!((f - 12.0).abs() < 1e-12);
         assert_eq!(flutter_speed(&[(10.0, 0.02), (14.0, 0.01)]), None);
+    }
+
+    /// The modes identified in the quick matrix's u13.5-6000.aero-gyro (2026-12-21): the 18.7 Hz
+    /// mode the outputs see at 2 % of the tip's mode is left out of the least damping; without
+    /// norms (older identify.json files) every mode counts.
+    #[test]
+    fn least_damping_leaves_out_weakly_observed_modes() {
+        let mode = |f: f64, z: f64, n: Option<f64>| IdMode {
+            frequency_hz: f,
+            damping_ratio: z,
+            eigenvalue: (0.0, 0.0),
+            output_norm: n,
+        };
+        let seen = [
+            mode(0.815, 0.0857, Some(0.4412)),
+            mode(1.897, 0.1003, Some(0.0764)),
+            mode(18.694, -0.0095, Some(0.0090)),
+        ];
+        assert_eq!(least_damping(&seen), Some(0.0857));
+        let unknown: Vec<IdMode> = seen
+            .iter()
+            .map(|m| IdMode {
+                output_norm: None,
+                ..*m
+            })
+            .collect();
+        assert_eq!(least_damping(&unknown), Some(-0.0095));
+        assert_eq!(least_damping(&[]), None);
     }
 }
