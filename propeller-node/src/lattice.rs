@@ -18,7 +18,7 @@
 //! and σ by the edge's length: a by-product of the cut, not a choice): twice the particles of
 //! the full X-HALE model's 2.6 cm wake rows for a ripple of 5e-9. What the two rules do to a
 //! coupled run is in docs/xhale-study/README.md (the cores move the tip by 1.5 %, the
-//! spacing by 1e-5 of that).
+//! spacing by under 1e-3 of that).
 
 use crate::error::PropellerError;
 use crate::vpm::particles::Particles;
