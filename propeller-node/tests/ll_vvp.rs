@@ -262,3 +262,77 @@ fn exchanged_field_closes_the_vortex_lines() {
         assert!(f.count as f64 > state);
     }
 }
+
+/// A particle whose strength leaves the bound (`max_strength`, here below what the blades shed)
+/// stops the run with an error naming the propeller and the step, instead of returning loads.
+#[test]
+fn a_blown_up_particle_stops_the_run_naming_propeller_and_step() {
+    let dt = 2e-3;
+    let cfg = format!("max_strength = 1e-9\n{}", config(6000.0, 1));
+    let req = request(
+        "ll-vvp",
+        &cfg,
+        &files(),
+        beam(3, &Matrix3::identity()),
+        [13.0, 0.0, 0.0],
+        dt,
+    );
+    let mut c = Factory.configure(&req).unwrap();
+    let e = c
+        .step(&step_request(0, dt, beam(3, &Matrix3::identity())))
+        .err()
+        .expect("the first shed particles exceed 1e-9 m³/s");
+    assert!(
+        matches!(&e, ComponentError::Failed(m)
+            if m.contains("propeller `P1`") && m.contains("step 0") && m.contains("blew up")),
+        "{e}"
+    );
+}
+
+/// Blade sections below the polar's Reynolds range (a table at 1e6 and 2e6; the X-HALE blade
+/// runs at ~1e5): the coefficients are clamped to the 1e6 table and the run warns once, naming
+/// the propeller, over several steps; the loads stay finite.
+#[test]
+fn sections_outside_the_polars_re_range_warn_once() {
+    let dt = 2e-3;
+    let mut polar = String::from("alpha_deg,cl,cd,cm,re\n");
+    for re in [1e6, 2e6] {
+        for (a, cl, cd) in [
+            (-30.0, -0.9, 0.30),
+            (-10.0, -0.7, 0.02),
+            (0.0, 0.4, 0.01),
+            (10.0, 1.4, 0.02),
+            (30.0, 1.0, 0.30),
+        ] {
+            polar += &format!("{a},{cl},{cd},0.0,{re}\n");
+        }
+    }
+    let req = request(
+        "ll-vvp",
+        &config(6000.0, 1),
+        &[("g.csv", GEOM), ("p.csv", polar.as_str())],
+        beam(3, &Matrix3::identity()),
+        [13.0, 0.0, 0.0],
+        dt,
+    );
+    let mut c = Factory.configure(&req).unwrap();
+    let mut warned = Vec::new();
+    for k in 0..3 {
+        let out = c
+            .step(&step_request(k, dt, beam(3, &Matrix3::identity())))
+            .unwrap();
+        let hub = &out.outputs.hub_loads.as_ref().unwrap().hubs[0];
+        assert!(hub.thrust.is_finite() && hub.thrust > 0.0, "{hub:?}");
+        warned.extend(
+            out.warnings
+                .into_iter()
+                .filter(|w| w.contains("outside the polar's")),
+        );
+    }
+    assert_eq!(warned.len(), 1, "{warned:?}");
+    assert!(
+        warned[0].contains("propeller `P1`") && warned[0].contains("clamped"),
+        "{}",
+        warned[0]
+    );
+}
