@@ -161,8 +161,7 @@ fn main() {
     let mut times = Vec::new();
     let mut first: Option<Vec<u8>> = None;
     let mut same = true;
-    let mut field = None;
-    let mut hubs = Vec::new();
+    let mut last_out = None;
     for _ in 0..REPS {
         c.restore_state(&saved).expect("restore state");
         let t = Instant::now();
@@ -173,9 +172,11 @@ fn main() {
             ..Default::default()
         });
         same &= first.get_or_insert_with(|| loads.clone()) == &loads;
-        field = out.outputs.particles.clone();
-        hubs = out.outputs.hub_loads.clone().map_or(Vec::new(), |h| h.hubs);
+        last_out = Some(out.outputs);
     }
+    let out = last_out.expect("REPS > 0");
+    let field = out.particles;
+    let hubs = out.hub_loads.map_or(Vec::new(), |h| h.hubs);
     println!(
         "step {k}: thrust {} N, torque {} N·m",
         hubs.iter()

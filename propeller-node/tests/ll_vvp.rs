@@ -43,10 +43,15 @@ fn files() -> Vec<(&'static str, &'static str)> {
 
 /// One X-HALE propeller at 6000 RPM on node 1 of a 3-node beam at rest, 13 m/s.
 fn propeller_at_rest(dt: f64) -> v1::ConfigureRequest {
+    propeller_with(&config(6000.0, 1), &files(), dt)
+}
+
+/// As [`propeller_at_rest`] with this config and these files.
+fn propeller_with(cfg: &str, files: &[(&str, &str)], dt: f64) -> v1::ConfigureRequest {
     request(
         "ll-vvp",
-        &config(6000.0, 1),
-        &files(),
+        cfg,
+        files,
         beam(3, &Matrix3::identity()),
         [13.0, 0.0, 0.0],
         dt,
@@ -269,15 +274,9 @@ fn exchanged_field_closes_the_vortex_lines() {
 fn a_blown_up_particle_stops_the_run_naming_propeller_and_step() {
     let dt = 2e-3;
     let cfg = format!("max_strength = 1e-9\n{}", config(6000.0, 1));
-    let req = request(
-        "ll-vvp",
-        &cfg,
-        &files(),
-        beam(3, &Matrix3::identity()),
-        [13.0, 0.0, 0.0],
-        dt,
-    );
-    let mut c = Factory.configure(&req).unwrap();
+    let mut c = Factory
+        .configure(&propeller_with(&cfg, &files(), dt))
+        .unwrap();
     let e = c
         .step(&step_request(0, dt, beam(3, &Matrix3::identity())))
         .err()
@@ -307,15 +306,10 @@ fn sections_outside_the_polars_re_range_warn_once() {
             polar += &format!("{a},{cl},{cd},0.0,{re}\n");
         }
     }
-    let req = request(
-        "ll-vvp",
-        &config(6000.0, 1),
-        &[("g.csv", GEOM), ("p.csv", polar.as_str())],
-        beam(3, &Matrix3::identity()),
-        [13.0, 0.0, 0.0],
-        dt,
-    );
-    let mut c = Factory.configure(&req).unwrap();
+    let files = [("g.csv", GEOM), ("p.csv", polar.as_str())];
+    let mut c = Factory
+        .configure(&propeller_with(&config(6000.0, 1), &files, dt))
+        .unwrap();
     let mut warned = Vec::new();
     for k in 0..3 {
         let out = c
