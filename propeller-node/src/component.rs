@@ -333,16 +333,51 @@ pub struct LlVvpComponent {
     trim_loads: Vec<Vec<HubResult>>,
 }
 
-/// The mean of the hub loads of several steps, field by field (the azimuth is the last one's).
-fn mean_hub_loads(steps: &[Vec<HubResult>]) -> Vec<HubResult> {
+/// Weights of the last steps (oldest first) whose weighted mean is the mean over the last
+/// `steps_per_rev` = revolution/dt steps: the whole steps 1 each and the one before them its
+/// fraction of a step, so that the window is one revolution long also when a revolution is not
+/// a whole number of steps (7000 RPM at dt 0.0017 s: 5.04 steps; a window of 6 whole steps,
+/// 1.19 revolutions, let the blade-passing ripple move the trim's loads by a different amount
+/// at every iteration). With fewer than a revolution of steps, all of them, equally.
+fn revolution_weights(steps_per_rev: f64, available: usize) -> Vec<f64> {
+    let whole = (steps_per_rev + 1e-9).floor().max(1.0) as usize;
+    let frac = steps_per_rev - whole as f64;
+    if available <= whole {
+        return vec![1.0; available];
+    }
+    let mut w = vec![1.0; whole];
+    if frac > 1e-9 {
+        w.insert(0, frac);
+    }
+    w
+}
+
+/// The weighted mean of the hub loads of the last `weights.len()` steps, field by field (the
+/// azimuth is the last one's).
+fn mean_hub_loads(steps: &[Vec<HubResult>], weights: &[f64]) -> Vec<HubResult> {
     let Some(last) = steps.last() else {
         return Vec::new();
     };
-    let n = steps.len() as f64;
+    let steps = &steps[steps.len() - weights.len()..];
+    let total: f64 = weights.iter().sum();
     let mut out = last.clone();
     for (k, h) in out.iter_mut().enumerate() {
-        let avg = |f: &dyn Fn(&HubResult) -> f64| steps.iter().map(|s| f(&s[k])).sum::<f64>() / n;
-        let avg3 = |f: &dyn Fn(&HubResult) -> V3| steps.iter().map(|s| f(&s[k])).sum::<V3>() / n;
+        let avg = |f: &dyn Fn(&HubResult) -> f64| {
+            steps
+                .iter()
+                .zip(weights)
+                .map(|(s, w)| w * f(&s[k]))
+                .sum::<f64>()
+                / total
+        };
+        let avg3 = |f: &dyn Fn(&HubResult) -> V3| {
+            steps
+                .iter()
+                .zip(weights)
+                .map(|(s, w)| *w * f(&s[k]))
+                .sum::<V3>()
+                / total
+        };
         h.aero_force = avg3(&|x| x.aero_force);
         h.aero_moment = avg3(&|x| x.aero_moment);
         h.inertial_force = avg3(&|x| x.inertial_force);
@@ -385,8 +420,8 @@ impl LlVvpComponent {
                 .iter()
                 .map(|r| 2.0 * std::f64::consts::PI / r.omega.abs())
                 .fold(0.0, f64::max);
-            let m = ((rev / req.dt).ceil() as usize).clamp(1, self.trim_loads.len());
-            mean_hub_loads(&self.trim_loads[self.trim_loads.len() - m..])
+            let w = revolution_weights(rev / req.dt, self.trim_loads.len());
+            mean_hub_loads(&self.trim_loads, &w)
         } else {
             hubs
         };
@@ -482,5 +517,68 @@ impl Component for LlVvpComponent {
         }
         self.model.state = s;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hub(thrust: f64) -> HubResult {
+        HubResult {
+            name: "P".into(),
+            node: 0,
+            aero_force: V3::new(thrust, 0.0, 0.0),
+            aero_moment: V3::zeros(),
+            inertial_force: V3::zeros(),
+            inertial_moment: V3::zeros(),
+            thrust,
+            torque: 0.0,
+            side_force: 0.0,
+            normal_force: 0.0,
+            pitch_moment: 0.0,
+            yaw_moment: 0.0,
+            rpm: 7000.0,
+            azimuth: 0.0,
+            advance_ratio: 0.0,
+        }
+    }
+
+    /// The trim's mean is over one revolution also when a revolution is not a whole number of
+    /// steps. A two-bladed rotor's thrust a + b·cos(2Ωt + φ), each step's load its mean over
+    /// the step (as the sub-steps' mean is): at 7000 RPM and dt = 0.0017 s (5.04 steps per
+    /// revolution) the weighted mean is within 0.01·b of a at every phase φ (analytically at
+    /// most 0.0084·b; the six whole steps used before, 1.19 revolutions, were up to 0.124·b
+    /// off, which kept the full-settings X-HALE trim at 7000 RPM from converging). At 6000 RPM
+    /// and dt = 0.002 s (5 steps) the weights are the five steps', equal, and exact.
+    #[test]
+    fn the_trim_mean_covers_exactly_one_revolution() {
+        assert_eq!(revolution_weights(5.0, 12), vec![1.0; 5]);
+        assert_eq!(revolution_weights(5.042, 3), vec![1.0; 3]);
+        let (a, b) = (3.0, 0.5);
+        for (rpm, dt, tol) in [(7000.0, 0.0017, 0.01), (6000.0, 0.002, 1e-12)] {
+            let w_rot: f64 = rpm * 2.0 * std::f64::consts::PI / 60.0;
+            let n = 2.0 * std::f64::consts::PI / w_rot / dt;
+            let weights = revolution_weights(n, 12);
+            assert!(
+                (weights.iter().sum::<f64>() - n).abs() < 1e-9,
+                "{weights:?} for {n}"
+            );
+            let mut worst: f64 = 0.0;
+            for deg in 0..360 {
+                let phi = (deg as f64).to_radians();
+                let steps: Vec<Vec<HubResult>> = (0..12)
+                    .map(|i| {
+                        let t = i as f64 * dt;
+                        let s = |t: f64| (2.0 * w_rot * t + phi).sin() / (2.0 * w_rot * dt);
+                        vec![hub(a + b * (s(t + dt) - s(t)))]
+                    })
+                    .collect();
+                let m = mean_hub_loads(&steps, &weights);
+                assert!((m[0].aero_force.x - m[0].thrust).abs() < 1e-12);
+                worst = worst.max((m[0].thrust - a).abs());
+            }
+            assert!(worst < tol * b, "{rpm} RPM: off by {worst} (ripple {b})");
+        }
     }
 }

@@ -168,6 +168,10 @@ fn a_bad_study_file_names_file_line_and_column() {
     assert!(case("u18.thrust").contains("step_timeout_s = 11.0"));
     assert!(case("u18.thrust-torque").contains("step_timeout_s = 10.0"));
     assert!(case("u18.thrust-torque").contains("t_end = 2.5"));
+    // A condition's setting reaches that condition's cases; a modelling's (here the preset's
+    // for `thrust`) comes after it.
+    assert!(case("u22.thrust-torque").contains("step_timeout_s = 9.0"));
+    assert!(case("u22.thrust").contains("step_timeout_s = 11.0"));
     // A preset part for a modelling the study does not have.
     let bad = s.write(
         "bad-preset.toml",

@@ -109,6 +109,10 @@ pub struct Condition {
     /// Coupling time step, s.
     #[serde(default)]
     pub dt: Option<f64>,
+    /// Values set, by dotted path, in this condition's runs (after the speed, RPM and time
+    /// step; a modelling's and a preset's settings come after it).
+    #[serde(default)]
+    pub set: toml::Table,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -267,7 +271,7 @@ impl StudyFile {
                         rpm.into(),
                     );
                 }
-                for (path, v) in &m.set {
+                for (path, v) in c.set.iter().chain(&m.set) {
                     set_path(&mut t, path, v.clone(), false).map_err(what)?;
                 }
                 if let Some(p) = preset {
