@@ -27,6 +27,8 @@ pub struct Info {
     pub end_time_s: f64,
     pub run_id: Option<String>,
     pub protocol_version: Option<String>,
+    /// Commit of the coordinator binary that made the run (recordings since 2026-12-21).
+    pub coordinator_commit: Option<String>,
     /// role → model.
     pub nodes: BTreeMap<String, NodeInfo>,
     pub channels: Vec<ChannelStats>,
@@ -162,6 +164,7 @@ pub fn info(path: &Path) -> Result<Info> {
         end_time_s: times.fold(0.0, f64::max),
         run_id: meta.and_then(|m| m.get("run_id").cloned()),
         protocol_version: meta.and_then(|m| m.get("protocol_version").cloned()),
+        coordinator_commit: meta.and_then(|m| m.get("coordinator_commit").cloned()),
         nodes,
         channels: stats.into_values().collect(),
         checkpoints,
@@ -190,6 +193,9 @@ pub fn print(info: &Info) {
     }
     if let Some(v) = &info.protocol_version {
         println!("protocol   {v}");
+    }
+    if let Some(c) = &info.coordinator_commit {
+        println!("commit     {c} (the slipstream binary that ran it)");
     }
     println!(
         "time       {:.6} s .. {:.6} s ({} messages)",

@@ -11,3 +11,7 @@ pub mod master;
 pub mod plots;
 pub mod replay;
 pub mod study;
+
+/// The commit this binary is built from (`build.rs`): short hash, `-dirty` when its sources had
+/// uncommitted changes, `unknown` outside a git checkout.
+pub const COMMIT: &str = env!("SLIPSTREAM_COMMIT");

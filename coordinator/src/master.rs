@@ -627,6 +627,7 @@ impl Run<'_> {
             "coordinator_version".into(),
             env!("CARGO_PKG_VERSION").into(),
         );
+        meta.insert("coordinator_commit".into(), crate::COMMIT.into());
         meta.insert("coordinator_host".into(), runtime::serve::hostname());
         meta.insert(
             "scheme".into(),

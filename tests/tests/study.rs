@@ -105,6 +105,22 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
         4,
         "{report}"
     );
+    // Each run names the binary that made it: in its folder, in the runs table and in its
+    // recording's metadata (the report may be written by a later binary from kept runs).
+    let commit = std::fs::read_to_string(runs.join("u18.thrust/commit")).expect("commit file");
+    let commit = commit.trim();
+    assert!(!commit.is_empty());
+    assert_eq!(
+        report.matches(&format!("| {commit} |")).count(),
+        4,
+        "{report}"
+    );
+    let info = slipstream(&[
+        "info",
+        runs.join("u18.thrust/recording.mcap").to_str().unwrap(),
+    ]);
+    let info = String::from_utf8_lossy(&info.stdout).to_string();
+    assert!(info.contains(&format!("commit     {commit} ")), "{info}");
     // Run again: every run is kept, the report rewritten.
     let again = run_study();
     assert!(again.contains("0 runs to do, 4 kept"), "{again}");

@@ -448,6 +448,9 @@ pub struct RunOutcome {
     pub error: Option<String>,
     /// Wall time of `slipstream run`, s (None when the run was kept from before).
     pub wall_s: Option<f64>,
+    /// The commit of the `slipstream` binary that made the run ([`crate::COMMIT`], kept in the
+    /// run's folder as `commit`; None for runs made before it was).
+    pub commit: Option<String>,
 }
 
 impl RunOutcome {
@@ -506,6 +509,7 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
             dir,
             error: None,
             wall_s: None,
+            commit: None,
         };
         // A run is done once identified; its recording may have been removed since (the
         // report then has its modes but not its histories).
@@ -547,6 +551,9 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
             }
             let log = std::fs::File::create(o.dir.join("run.log"))
                 .with_context(|| format!("cannot write {}", o.dir.join("run.log").display()))?;
+            // The run is made by this binary (current_exe).
+            std::fs::write(o.dir.join("commit"), format!("{}\n", crate::COMMIT))
+                .with_context(|| format!("cannot write {}", o.dir.join("commit").display()))?;
             let child = Command::new(&exe)
                 .arg("run")
                 .arg(o.dir.join("case.toml"))
@@ -603,10 +610,16 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
     }) {
         replay_propeller(&exe, o);
     }
-    for o in outcomes.iter_mut().filter(|o| o.wall_s.is_none()) {
-        o.wall_s = std::fs::read_to_string(o.dir.join("wall_s"))
+    for o in outcomes.iter_mut() {
+        if o.wall_s.is_none() {
+            o.wall_s = std::fs::read_to_string(o.dir.join("wall_s"))
+                .ok()
+                .and_then(|s| s.trim().parse().ok());
+        }
+        o.commit = std::fs::read_to_string(o.dir.join("commit"))
             .ok()
-            .and_then(|s| s.trim().parse().ok());
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty());
     }
     let order: Vec<String> = study
         .condition

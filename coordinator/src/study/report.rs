@@ -115,18 +115,6 @@ fn num(x: f64) -> String {
     }
 }
 
-fn git(dir: &Path, args: &[&str]) -> Option<String> {
-    let o = std::process::Command::new("git")
-        .arg("-C")
-        .arg(dir)
-        .args(args)
-        .output()
-        .ok()?;
-    o.status
-        .success()
-        .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
-}
-
 const COLOURS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -360,17 +348,12 @@ pub fn write(
     };
 
     let mut r = String::new();
-    let study_dir = study_path.parent().unwrap_or(Path::new("."));
-    let commit = git(study_dir, &["rev-parse", "--short", "HEAD"]).unwrap_or("unknown".into());
-    let dirty = git(
-        study_dir,
-        &["status", "--porcelain", "--untracked-files=no"],
-    )
-    .is_some_and(|s| !s.is_empty());
     writeln!(r, "# Study `{}`\n", study_path.display())?;
+    // The binary's commit, not the checkout's HEAD: a study may run while the checkout moves on,
+    // and each run's own binary is in the runs table.
     writeln!(
         r,
-        "Produced by `slipstream study {} --out {}{}{}` at commit `{commit}`{}.\n",
+        "Produced by `slipstream study {} --out {}{}{}`; this report by the slipstream binary of commit `{}` (each run's binary in the runs table).\n",
         study_path.display(),
         opts.out.display(),
         opts.preset
@@ -381,12 +364,9 @@ pub fn write(
             .iter()
             .map(|c| format!(" --condition {c}"))
             .chain(opts.modellings.iter().map(|m| format!(" --modelling {m}")))
+            .chain(opts.runs.iter().map(|m| format!(" --run {m}")))
             .collect::<String>(),
-        if dirty {
-            " (with uncommitted changes)"
-        } else {
-            ""
-        }
+        crate::COMMIT
     )?;
     if let Some(p) = opts.preset.as_ref().and_then(|p| study.preset.get(p)) {
         writeln!(
@@ -405,9 +385,9 @@ pub fn write(
     writeln!(r, "## Runs\n")?;
     writeln!(
         r,
-        "| run | speed (m/s) | RPM | dt (s) | modelling | outcome | simulated (s) | wall (s) | wall per simulated s | recording (MB per simulated s) | propeller node replay |"
+        "| run | speed (m/s) | RPM | dt (s) | modelling | outcome | simulated (s) | wall (s) | wall per simulated s | recording (MB per simulated s) | propeller node replay | binary |"
     )?;
-    writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for d in &data {
         let c = &d.o.run.condition;
         let sim = d.o.run.t_end - d.o.run.t0;
@@ -416,7 +396,7 @@ pub fn write(
         });
         writeln!(
             r,
-            "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {} | {} |",
             d.o.run.name,
             c.speed,
             c.rpm.map_or("-".into(), |x| format!("{x}")),
@@ -428,7 +408,8 @@ pub fn write(
             d.o.wall_s
                 .map_or("-".into(), |w| format!("{:.1} s", w / sim.max(1e-12))),
             size,
-            replay_verdict(&d.o.replay_json())
+            replay_verdict(&d.o.replay_json()),
+            d.o.commit.as_deref().unwrap_or("-")
         )?;
     }
 
