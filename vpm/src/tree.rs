@@ -59,8 +59,14 @@ use std::sync::OnceLock;
 /// 0.876e9, 128 and 64 0.871e9, 64 and 32 0.968e9. The random field's error is the same with
 /// 64 and 128 (benches/particles.rs, ∇u ≤ 5.0e-5).
 const LEAF: usize = 64;
-/// Most targets per group (a leaf of the target tree).
-const GROUP: usize = 128;
+/// Most targets per group (a leaf of the target tree). 64, not the 128 the instruction counts
+/// above favour: on the full X-HALE model's field (step 249 of u13-6000.aero-gyro at the full
+/// settings: 30 913 particles among 110 949 sources, θ = 0.5) the sum took 125–128 against
+/// 139–152 ms (fastest of 7, three alternated runs), error u 3.7e-5 and ∇u 5.6e-5 against 4.2e-5
+/// and 5.3e-5 (relative RMS to the direct sum); over 250 coupled steps the propeller node's median step
+/// was 363 and 398 against 386 and 428 ms. On the propeller benchmark's smaller field the two
+/// are alike (step 57–65 against 58–68 ms, error 1.4e-5 against 1.0e-5).
+const GROUP: usize = 64;
 const MAX_DEPTH: usize = 40;
 /// Multipole order p.
 pub const ORDER: usize = 4;
