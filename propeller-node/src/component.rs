@@ -437,6 +437,7 @@ impl LlVvpComponent {
             ("particles_shed".to_string(), diag.shed as f64),
             ("particles_removed".to_string(), diag.removed as f64),
             ("lattice_particles".to_string(), lattice.len() as f64),
+            ("max_alpha".to_string(), diag.max_alpha),
         ];
         if diag.min_overlap.is_finite() {
             metrics.push(("min_sigma_over_h".to_string(), diag.min_overlap));

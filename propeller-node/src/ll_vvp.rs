@@ -198,6 +198,9 @@ pub struct StepDiagnostics {
     pub shed: usize,
     pub removed: usize,
     pub min_overlap: f64,
+    /// Largest particle strength |α| over the step's sub-steps, m³/s: how close the wake is to
+    /// `max_strength` (a blow-up shows as its growth over the steps before).
+    pub max_alpha: f64,
 }
 
 /// The path of a trailing vortex line over one sub-step: from a lifting-line node `from` (now)
@@ -923,6 +926,7 @@ impl LlVvp {
         for i in 0..all.len() {
             let a = all.alpha[i];
             let mag = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            diag.max_alpha = diag.max_alpha.max(mag);
             let ok = mag.is_finite()
                 && mag <= self.cfg.max_strength
                 && all.sigma[i].is_finite()

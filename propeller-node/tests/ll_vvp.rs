@@ -288,6 +288,26 @@ fn a_blown_up_particle_stops_the_run_naming_propeller_and_step() {
     );
 }
 
+/// The step's `max_alpha` metric is the strength the blow-up check compares with
+/// `max_strength`: the same first step fails with `max_strength` 1 % below it and runs with it
+/// 1 % above (so a recording shows a blow-up coming as this metric's growth).
+#[test]
+fn max_alpha_is_what_the_blow_up_check_sees() {
+    let dt = 2e-3;
+    let run = |extra: &str| {
+        let cfg = format!("{extra}{}", config(6000.0, 1));
+        let mut c = Factory
+            .configure(&propeller_with(&cfg, &files(), dt))
+            .unwrap();
+        c.step(&step_request(0, dt, beam(3, &Matrix3::identity())))
+    };
+    let out = run("").expect("a step at the default max_strength");
+    let m = out.metrics.iter().find(|m| m.0 == "max_alpha").unwrap().1;
+    assert!(m > 0.0 && m < 1.0, "max_alpha = {m}");
+    assert!(run(&format!("max_strength = {}\n", 0.99 * m)).is_err());
+    assert!(run(&format!("max_strength = {}\n", 1.01 * m)).is_ok());
+}
+
 /// Blade sections below the polar's Reynolds range (a table at 1e6 and 2e6; the X-HALE blade
 /// runs at ~1e5): the coefficients are clamped to the 1e6 table and the run warns once, naming
 /// the propeller, over several steps; the loads stay finite.
