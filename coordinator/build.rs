@@ -39,16 +39,16 @@ fn main() {
     for s in SOURCES {
         println!("cargo:rerun-if-changed={}", root.join(s).display());
     }
-    // A new commit moves HEAD or the branch it points at.
+    // A new commit moves HEAD or the branch it points at. Only files that exist: cargo takes a
+    // missing one as changed and would rerun this script (and rebuild the crate) every time.
     if let Some(dir) = git(root, &["rev-parse", "--absolute-git-dir"]) {
         let dir = Path::new(&dir);
-        println!("cargo:rerun-if-changed={}", dir.join("HEAD").display());
-        println!(
-            "cargo:rerun-if-changed={}",
-            dir.join("packed-refs").display()
-        );
+        let mut watch = vec![dir.join("HEAD"), dir.join("packed-refs")];
         if let Some(branch) = git(root, &["symbolic-ref", "-q", "HEAD"]) {
-            println!("cargo:rerun-if-changed={}", dir.join(branch).display());
+            watch.push(dir.join(branch));
+        }
+        for f in watch.iter().filter(|f| f.exists()) {
+            println!("cargo:rerun-if-changed={}", f.display());
         }
     }
     let commit = git(root, &["rev-parse", "--short", "HEAD"]);
