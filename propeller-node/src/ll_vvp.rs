@@ -14,6 +14,7 @@
 //!    ≤ σ/overlap so that σ/h ≥ overlap (eq. 9), α = Γ·Δl;
 //! 5. convection (eq. 11) and stretching (eq. 10, classical (α·∇)u) by explicit Euler, viscous
 //!    diffusion by core spreading σ² ← σ² + 2νh;
+//!    optionally (`relaxation` > 0) a relaxation of α towards the particles' own vorticity;
 //! 6. particles beyond the cut-off are removed; blown-up particles stop the run.
 //!
 //! Viscous scheme: core spreading, because at the propeller's Reynolds numbers
@@ -93,6 +94,14 @@ pub struct LlVvpConfig {
     /// particles' `core_radius`. The surface's own vortex core is used where larger.
     #[serde(default)]
     pub lattice_core: Option<f64>,
+    /// Relaxation factor f of every particle's strength towards the vorticity of the particles'
+    /// own field at it, per sub-step (Pedrizzetti's, as FLOWVPM and DUST's divergence filter
+    /// apply it): α ← (1 − f)·α + f·|α|·ω/|ω|, ω = ∇ × u of the propellers' particles only (the
+    /// lattice's and the blades' vorticity is another body's: relaxing towards it would turn a
+    /// particle passing the wing spanwise). 0 (the default) turns it off; FLOWUnsteady's default
+    /// is 0.3. With f > 0 the particles' field and the rest are summed apart (two trees).
+    #[serde(default)]
+    pub relaxation: f64,
     /// The propellers.
     pub propellers: Vec<LlVvpPropeller>,
 }
@@ -263,6 +272,29 @@ impl HelicalArc {
     }
 }
 
+/// Pedrizzetti's relaxation of a strength `alpha` towards the vorticity ω = ∇ × u of the
+/// velocity gradient `grad` (grad[i][l] = ∂u_i/∂x_l) by the factor `f`: the direction turns
+/// towards ω, the magnitude |α| is kept as the weight of the new direction. Where ω vanishes
+/// (a lone particle) α is left alone.
+fn relaxed(alpha: [f64; 3], grad: &[[f64; 3]; 3], f: f64) -> [f64; 3] {
+    let w = [
+        grad[2][1] - grad[1][2],
+        grad[0][2] - grad[2][0],
+        grad[1][0] - grad[0][1],
+    ];
+    let nw = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    if !(nw > 0.0) {
+        return alpha;
+    }
+    let na = (alpha[0] * alpha[0] + alpha[1] * alpha[1] + alpha[2] * alpha[2]).sqrt();
+    let k = f * na / nw;
+    [
+        (1.0 - f) * alpha[0] + k * w[0],
+        (1.0 - f) * alpha[1] + k * w[1],
+        (1.0 - f) * alpha[2] + k * w[2],
+    ]
+}
+
 fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
@@ -293,6 +325,12 @@ impl LlVvp {
         pos(cfg.segment_core, "segment_core")?;
         if let Some(c) = cfg.lattice_core {
             pos(c, "lattice_core")?;
+        }
+        if !(0.0..=1.0).contains(&cfg.relaxation) {
+            return Err(config_err(format!(
+                "relaxation = {} must be in [0, 1]",
+                cfg.relaxation
+            )));
         }
         if cfg.substeps == 0 {
             return Err(config_err("substeps must be at least 1"));
@@ -878,8 +916,19 @@ impl LlVvp {
         // One sum per sub-step over the sources as they are after shedding: the particles with
         // the new sheet, the lattice (fixed over the step) and the bound vortices of the final Γ.
         let bound_new = self.bound_particles(&poses, &gamma, 1.0);
-        let wake_src = SoaSources::concat(&[all.sources(), lattice.sources(), bound_new.sources()]);
-        let ind = self.field(&all.x, &wake_src);
+        let f_relax = self.cfg.relaxation;
+        let (ind, own) = if f_relax > 0.0 {
+            let own = self.field(&all.x, &SoaSources::new(all.sources()));
+            let rest = SoaSources::concat(&[lattice.sources(), bound_new.sources()]);
+            let mut ind = self.field(&all.x, &rest);
+            for (a, o) in ind.iter_mut().zip(&own) {
+                a.add(o);
+            }
+            (ind, own)
+        } else {
+            let src = SoaSources::concat(&[all.sources(), lattice.sources(), bound_new.sources()]);
+            (self.field(&all.x, &src), Vec::new())
+        };
         let nu2h = 2.0 * self.cfg.kinematic_viscosity * h;
         for i in 0..all.len() {
             let g = ind[i];
@@ -892,6 +941,9 @@ impl LlVvp {
             for c in 0..3 {
                 all.x[i][c] += u[c] * h;
                 all.alpha[i][c] += da[c] * h;
+            }
+            if f_relax > 0.0 {
+                all.alpha[i] = relaxed(all.alpha[i], &own[i].grad, f_relax);
             }
             all.sigma[i] = (all.sigma[i] * all.sigma[i] + nu2h).sqrt();
         }
@@ -1141,5 +1193,84 @@ mod tests {
                 arc.length()
             );
         }
+    }
+
+    /// Pedrizzetti's relaxation on a vortex ring of particles (radius R, N particles, spacing
+    /// 2πR/N = σ/2, α tangent): by the ring's mirror symmetry through any particle and the axis,
+    /// the other particles' vorticity at a particle is exactly tangent, so the relaxation leaves a
+    /// tangent α unchanged (to round-off) and turns a tilted one back: from an angle θ off the
+    /// tangent, (1 − f)·â + f·ω̂ makes tan θ' = (1 − f)·sin θ / ((1 − f)·cos θ + f), 14.03° from
+    /// θ = 20° at f = 0.3, with |α| kept to first order. A sign slip in the curl would turn it
+    /// away (θ' > θ) and a missing weight |α| would scale the strength by |ω|.
+    #[test]
+    fn relaxation_turns_a_tilted_ring_particle_back_to_the_ring() {
+        use crate::vpm::direct::induced_direct;
+        let (r, n, gamma) = (0.1_f64, 64usize, 0.5_f64);
+        let ds = 2.0 * std::f64::consts::PI * r / n as f64;
+        let sigma = 2.0 * ds;
+        let tangent = |k: usize| {
+            let phi = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+            [-phi.sin(), phi.cos(), 0.0]
+        };
+        let mut x = Vec::new();
+        let mut alpha = Vec::new();
+        for k in 0..n {
+            let phi = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+            x.push([r * phi.cos(), r * phi.sin(), 0.0]);
+            let t = tangent(k);
+            alpha.push([gamma * ds * t[0], gamma * ds * t[1], 0.0]);
+        }
+        let f = 0.3;
+        // Tangent: unchanged.
+        let sig = vec![sigma; n];
+        let src = crate::vpm::Sources {
+            x: &x,
+            alpha: &alpha,
+            sigma: &sig,
+        };
+        let ind = induced_direct(&x[..1], src);
+        let a = relaxed(alpha[0], &ind[0].grad, f);
+        for c in 0..3 {
+            assert!(
+                (a[c] - alpha[0][c]).abs() < 1e-12 * gamma * ds,
+                "{a:?} against {:?}",
+                alpha[0]
+            );
+        }
+        // Particle 0 tilted by 20° out of the ring's plane (its own strength does not enter the
+        // vorticity at itself: the self term is zero).
+        let th = 20f64.to_radians();
+        let t = tangent(0);
+        let tilted = [
+            gamma * ds * th.cos() * t[0],
+            gamma * ds * th.cos() * t[1],
+            gamma * ds * th.sin(),
+        ];
+        alpha[0] = tilted;
+        let src = crate::vpm::Sources {
+            x: &x,
+            alpha: &alpha,
+            sigma: &sig,
+        };
+        let ind = induced_direct(&x[..1], src);
+        let a = relaxed(tilted, &ind[0].grad, f);
+        let along = a[0] * t[0] + a[1] * t[1];
+        let angle = a[2].atan2(along).to_degrees();
+        let exact = ((1.0 - f) * th.sin())
+            .atan2((1.0 - f) * th.cos() + f)
+            .to_degrees();
+        assert!((exact - 14.03).abs() < 0.01, "{exact}");
+        assert!(
+            (angle - exact).abs() < 1e-9,
+            "θ' = {angle}° against {exact}°"
+        );
+        let na = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        // |(1 − f)·â + f·t̂| = √((1 − f)² + f² + 2f(1 − f)·cos θ): 0.9964 of |α| at 20°.
+        let mag = ((1.0 - f).powi(2) + f * f + 2.0 * f * (1.0 - f) * th.cos()).sqrt();
+        assert!(
+            (na / (gamma * ds) - mag).abs() < 1e-12,
+            "|α'|/|α| = {}",
+            na / (gamma * ds)
+        );
     }
 }
