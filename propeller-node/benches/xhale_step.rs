@@ -68,13 +68,13 @@ fn lattice() -> v1::LiftingSurfaceVorticity {
     }
 }
 
-/// `nodes.propeller.config.theta` of the coupled X-HALE case.
-fn case_theta() -> f64 {
+/// `nodes.propeller.config.KEY` (a number) of the coupled X-HALE case.
+fn case_setting(key: &str) -> f64 {
     let case: toml::Value =
         toml::from_str(include_str!("../../cases/xhale-coupled.toml")).expect("xhale-coupled.toml");
-    case["nodes"]["propeller"]["config"]["theta"]
+    case["nodes"]["propeller"]["config"][key]
         .as_float()
-        .expect("cases/xhale-coupled.toml sets nodes.propeller.config.theta")
+        .unwrap_or_else(|| panic!("cases/xhale-coupled.toml sets nodes.propeller.config.{key}"))
 }
 
 fn main() {
@@ -83,8 +83,16 @@ fn main() {
     let theta = std::env::var("SLIPSTREAM_BENCH_THETA")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or_else(case_theta);
-    let mut cfg = format!("substeps = 2\ncore_radius = 0.0195\ncutoff_x = 0.6\ntheta = {theta}\n");
+        .unwrap_or_else(|| case_setting("theta"));
+    // The case's relaxation of the particle strengths (it sums the particles' own field apart);
+    // SLIPSTREAM_BENCH_RELAXATION overrides it (0: one sum over all sources).
+    let relaxation = std::env::var("SLIPSTREAM_BENCH_RELAXATION")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| case_setting("relaxation"));
+    let mut cfg = format!(
+        "substeps = 2\ncore_radius = 0.0195\ncutoff_x = 0.6\ntheta = {theta}\nrelaxation = {relaxation}\n"
+    );
     for (i, y) in [-2.0, -1.0, 0.0, 1.0, 2.0].iter().enumerate() {
         cfg += &format!(
             "[[propellers]]\nname = \"P{i}\"\nnode = {i}\noffset = [-0.2574, 0.0, -0.023]\naxis = [-1.0, 0.0, 0.0]\nrpm = 6000.0\nspin = \"{}\"\ndiameter = 0.2794\nsegments = 4\ngeometry_file = \"g.csv\"\npolar_file = \"p.csv\"\nmass = 0.023\npolar_inertia = 1.4914e-4\n",
@@ -303,7 +311,7 @@ fn main() {
     }
     times.sort_by(f64::total_cmp);
     println!(
-        "five X-HALE propellers, {last} particles: one structural step (2 sub-steps) from the same state {REPS} times: fastest {:.1} ms, median {:.1} ms (goal < 100 ms on 2 cores); hub loads the same every time: {}",
+        "five X-HALE propellers, {last} particles, relaxation {relaxation}: one structural step (2 sub-steps) from the same state {REPS} times: fastest {:.1} ms, median {:.1} ms (goal < 100 ms on 2 cores); hub loads the same every time: {}",
         times[0] * 1e3,
         times[REPS / 2] * 1e3,
         if same { "yes" } else { "NO" }

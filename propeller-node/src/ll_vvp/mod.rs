@@ -11,11 +11,13 @@
 //!    previous position carried by the air: shed vorticity (Γ_old − Γ_new) along the old line,
 //!    trailing vorticity (Γ_{j−1} − Γ_j) from each lifting-line node to its old position along
 //!    the helix the node swept (`HelicalArc`), each line cut into pieces of length
-//!    ≤ σ/overlap so that σ/h ≥ overlap (eq. 9), α = Γ·Δl;
+//!    ≤ σ/overlap so that σ/h ≥ overlap (eq. 9), α = Γ·Δl (`shedding.rs`);
 //! 5. convection (eq. 11) and stretching (eq. 10, classical (α·∇)u) by explicit Euler, viscous
-//!    diffusion by core spreading σ² ← σ² + 2νh;
-//!    optionally (`relaxation` > 0) a relaxation of α towards the particles' own vorticity;
-//! 6. particles beyond the cut-off are removed; blown-up particles stop the run.
+//!    diffusion by core spreading σ² ← σ² + 2νh, optionally (`relaxation` > 0) a relaxation of
+//!    α towards the particles' own vorticity (`wake.rs`);
+//! 6. particles beyond the cut-off are removed; blown-up particles stop the run (`wake.rs`).
+//!
+//! The settings are `config.rs`'s [`LlVvpConfig`].
 //!
 //! Viscous scheme: core spreading, because at the propeller's Reynolds numbers
 //! (ν = 1.46e-5 m²/s) and wake residence times (≈ 0.1 s) σ grows by 0.02 %, so diffusion is
@@ -29,7 +31,6 @@
 use crate::blade::geometry::BladeGeometry;
 use crate::blade::polar::Polar;
 use crate::blade::section::{section_loads, SectionLoads};
-use crate::config::{defaults, Spin};
 use crate::error::{config_err, PropellerError};
 use crate::files::CaseFiles;
 use crate::hub_loads::HubResult;
@@ -45,123 +46,11 @@ use crate::vpm::Induced;
 use schemas::v1;
 use serde::{Deserialize, Serialize};
 
-/// `[nodes.propeller.config]` of `model = "ll-vvp"`.
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct LlVvpConfig {
-    /// Propeller sub-steps per structural step.
-    #[serde(default = "defaults::substeps")]
-    pub substeps: u32,
-    /// Particle core σ (standard deviation of the Gaussian), m.
-    #[serde(default = "defaults::core_radius")]
-    pub core_radius: f64,
-    /// Target σ/h of newly shed particles along the lines: ≥ 1 satisfies eq. 9; a coarse
-    /// setting may go down to [`MIN_OVERLAP`] (the run warns that σ/h < 1).
-    #[serde(default = "overlap")]
-    pub overlap: f64,
-    /// Kinematic viscosity, m²/s.
-    #[serde(default = "defaults::kinematic_viscosity")]
-    pub kinematic_viscosity: f64,
-    /// Tree opening angle θ.
-    #[serde(default = "defaults::theta")]
-    pub theta: f64,
-    /// Source count from which the tree replaces the direct sum.
-    #[serde(default = "defaults::tree_threshold")]
-    pub tree_threshold: usize,
-    /// Blade lifting lines, wake and aerodynamic hub loads.
-    #[serde(default = "defaults::yes")]
-    pub aerodynamics: bool,
-    /// Moment of the rotating blade masses (eqs. 19–21).
-    #[serde(default = "defaults::yes")]
-    pub gyroscopic: bool,
-    /// Hub force −m_p·a (eq. 17). Turn off when the structure already carries the hub mass.
-    #[serde(default = "defaults::yes")]
-    pub hub_mass_loads: bool,
-    /// Particles whose body x exceeds this are removed, m (paper: two radii behind the tails).
-    #[serde(default)]
-    pub cutoff_x: Option<f64>,
-    /// Particles farther than this from their propeller's hub are removed, m.
-    #[serde(default)]
-    pub cutoff_radius: Option<f64>,
-    /// Largest |α| before the run stops, m³/s.
-    #[serde(default = "defaults::max_strength")]
-    pub max_strength: f64,
-    /// Core radius of the blade bound vortices, m.
-    #[serde(default = "defaults::segment_core")]
-    pub segment_core: f64,
-    /// Core σ of the particles the aero lattice and wake become (`lattice.rs`), m: the
-    /// regularisation of their velocity at the propeller's particles and blades. Default: the
-    /// particles' `core_radius`. The surface's own vortex core is used where larger.
-    #[serde(default)]
-    pub lattice_core: Option<f64>,
-    /// Relaxation factor f of every particle's strength towards the vorticity of the particles'
-    /// own field at it, per sub-step (Pedrizzetti's, as FLOWVPM and DUST's divergence filter
-    /// apply it): α ← (1 − f)·α + f·|α|·ω/|ω|, ω = ∇ × u of the propellers' particles only (the
-    /// lattice's and the blades' vorticity is another body's: relaxing towards it would turn a
-    /// particle passing the wing spanwise). 0 (the default) turns it off; FLOWUnsteady's default
-    /// is 0.3. With f > 0 the particles' field and the rest are summed apart (two trees).
-    #[serde(default)]
-    pub relaxation: f64,
-    /// The propellers.
-    pub propellers: Vec<LlVvpPropeller>,
-}
+mod config;
+mod shedding;
+mod wake;
 
-/// Least `overlap` accepted (particles of a line 2σ apart): sparser, a line is a row of
-/// separate blobs rather than a filament.
-pub const MIN_OVERLAP: f64 = 0.5;
-
-fn overlap() -> f64 {
-    1.3
-}
-
-/// One propeller of the ll-vvp model.
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct LlVvpPropeller {
-    pub name: String,
-    /// Beam node the hub is attached to.
-    pub node: u32,
-    /// Node → hub offset, m, undeformed body frame.
-    #[serde(default = "defaults::offset")]
-    pub offset: [f64; 3],
-    /// Thrust direction, undeformed body frame.
-    #[serde(default = "defaults::axis")]
-    pub axis: [f64; 3],
-    /// rev/min, > 0.
-    pub rpm: f64,
-    /// "cw" or "ccw", seen from behind looking along the thrust.
-    #[serde(default = "defaults::spin")]
-    pub spin: Spin,
-    /// Diameter, m.
-    pub diameter: f64,
-    #[serde(default = "defaults::blades")]
-    pub blades: u32,
-    /// Lifting-line segments per blade.
-    #[serde(default = "defaults::segments")]
-    pub segments: u32,
-    /// Cosine spacing of the segments (finer at root and tip).
-    #[serde(default)]
-    pub cosine_spacing: bool,
-    /// Root cut-out, fraction of R.
-    #[serde(default = "defaults::hub_fraction")]
-    pub hub_fraction: f64,
-    /// Collective pitch added to the twist, degrees.
-    #[serde(default)]
-    pub pitch_deg: f64,
-    /// CSV: r_over_R, c_over_R, beta_deg.
-    pub geometry_file: String,
-    /// CSV: alpha_deg, cl, cd [, cm] [, re].
-    pub polar_file: String,
-    /// Reynolds number of a polar without an `re` column.
-    #[serde(default = "defaults::reynolds")]
-    pub polar_re: f64,
-    /// Propeller mass m_p at the hub, kg.
-    #[serde(default)]
-    pub mass: f64,
-    /// Polar moment of inertia of the rotor J_p, kg·m² (distributed over the segments ∝ chord·Δr).
-    #[serde(default)]
-    pub polar_inertia: f64,
-}
+pub use config::{LlVvpConfig, LlVvpPropeller, MIN_OVERLAP};
 
 /// What changes during a run, per rotor.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
@@ -210,93 +99,6 @@ pub struct StepDiagnostics {
     /// Largest particle strength |α| over the step's sub-steps, m³/s: how close the wake is to
     /// `max_strength` (a blow-up shows as its growth over the steps before).
     pub max_alpha: f64,
-}
-
-/// The path of a trailing vortex line over one sub-step: from a lifting-line node `from` (now)
-/// back to where the air has carried the node of the sub-step before (`to`), as the helix the
-/// node swept, not its chord. Cylindrical coordinates about the hub axis (axial x, radius r,
-/// azimuth) are interpolated linearly, so the arc keeps the radius and the azimuth the blade turned
-/// through; the chord would enclose only sin Δψ/Δψ of the swept sector, and the wake would carry
-/// that fraction of the blade's thrust as impulse (6.5 % less at Δψ = 36°, the X-HALE sub-step).
-struct HelicalArc {
-    hub: V3,
-    axis: V3,
-    x: [f64; 2],
-    r: [f64; 2],
-    /// Unit radial direction at `from` and the one a quarter turn ahead about `axis`.
-    e: [V3; 2],
-    /// Azimuth from `from` to `to` about `axis`, rad, in (−π, π].
-    phi: f64,
-}
-
-impl HelicalArc {
-    fn new(hub: V3, axis: V3, from: V3, to: V3) -> HelicalArc {
-        let split = |p: V3| {
-            let v = p - hub;
-            let x = v.dot(&axis);
-            (x, v - x * axis)
-        };
-        let (x0, v0) = split(from);
-        let (x1, v1) = split(to);
-        let r0 = v0.norm();
-        let e0 = if r0 > 0.0 { v0 / r0 } else { V3::zeros() };
-        let e1 = axis.cross(&e0);
-        let phi = if r0 > 0.0 && v1.norm() > 0.0 {
-            v1.dot(&e1).atan2(v1.dot(&e0))
-        } else {
-            0.0
-        };
-        HelicalArc {
-            hub,
-            axis,
-            x: [x0, x1],
-            r: [r0, v1.norm()],
-            e: [e0, e1],
-            phi,
-        }
-    }
-
-    /// The point at fraction s ∈ [0, 1] of the way from `from` to `to`.
-    fn at(&self, s: f64) -> V3 {
-        let x = self.x[0] + s * (self.x[1] - self.x[0]);
-        let r = self.r[0] + s * (self.r[1] - self.r[0]);
-        let (sn, cs) = (s * self.phi).sin_cos();
-        self.hub + x * self.axis + r * (cs * self.e[0] + sn * self.e[1])
-    }
-
-    /// Length of the arc (as the 16-piece polygon: within 1e-4 for |φ| ≤ π/2).
-    fn length(&self) -> f64 {
-        (0..16)
-            .map(|q| (self.at((q + 1) as f64 / 16.0) - self.at(q as f64 / 16.0)).norm())
-            .sum()
-    }
-}
-
-/// Pedrizzetti's relaxation of a strength `alpha` towards the vorticity ω = ∇ × u of the
-/// velocity gradient `grad` (grad[i][l] = ∂u_i/∂x_l) by the factor `f`: the direction turns
-/// towards ω, the magnitude |α| is kept as the weight of the new direction. Where ω vanishes
-/// (a lone particle) α is left alone.
-fn relaxed(alpha: [f64; 3], grad: &[[f64; 3]; 3], f: f64) -> [f64; 3] {
-    let w = [
-        grad[2][1] - grad[1][2],
-        grad[0][2] - grad[2][0],
-        grad[1][0] - grad[0][1],
-    ];
-    let nw = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-    if !(nw > 0.0) {
-        return alpha;
-    }
-    let na = (alpha[0] * alpha[0] + alpha[1] * alpha[1] + alpha[2] * alpha[2]).sqrt();
-    let k = f * na / nw;
-    [
-        (1.0 - f) * alpha[0] + k * w[0],
-        (1.0 - f) * alpha[1] + k * w[1],
-        (1.0 - f) * alpha[2] + k * w[2],
-    ]
-}
-
-fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 impl LlVvp {
@@ -595,107 +397,6 @@ impl LlVvp {
         out
     }
 
-    /// The newest wake sheet between each blade's lifting line and its old line (eq. 12): shed
-    /// vorticity (Γ_old − Γ) along the old line, trailing (Γ_{j−1} − Γ_j) from node to old node.
-    fn sheet(
-        &self,
-        poses: &[BladePose],
-        lines: &[Vec<Vec<[f64; 3]>>],
-        old: &[Vec<Vec<[f64; 3]>>],
-        gamma_old: &[Vec<Vec<f64>>],
-        gamma: &[Vec<Vec<f64>>],
-        min_overlap: &mut f64,
-    ) -> Particles {
-        let sigma = self.cfg.core_radius;
-        let hmax = sigma / self.cfg.overlap;
-        let mut new = Particles::default();
-        // Across the sheet the trailing lines are a segment apart: σ/Δr counts too.
-        for rot in &self.rotors {
-            for st in &rot.stations {
-                *min_overlap = min_overlap.min(sigma / (st.r_b - st.r_a));
-            }
-        }
-        let put = |a: [f64; 3],
-                   b: [f64; 3],
-                   g: f64,
-                   owner: u32,
-                   new: &mut Particles,
-                   min_overlap: &mut f64| {
-            let d = sub(&b, &a);
-            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            if len == 0.0 || g == 0.0 {
-                return;
-            }
-            let n = ((len / hmax).ceil() as usize).clamp(1, 200);
-            let hh = len / n as f64;
-            *min_overlap = min_overlap.min(sigma / hh);
-            for q in 0..n {
-                let s = (q as f64 + 0.5) / n as f64;
-                new.push(
-                    [a[0] + s * d[0], a[1] + s * d[1], a[2] + s * d[2]],
-                    [
-                        g * d[0] / n as f64,
-                        g * d[1] / n as f64,
-                        g * d[2] / n as f64,
-                    ],
-                    sigma,
-                    owner,
-                );
-            }
-        };
-        for (ri, (rot, pose)) in self.rotors.iter().zip(poses).enumerate() {
-            let owner = ri as u32;
-            let ns = rot.stations.len();
-            let put_arc =
-                |a: [f64; 3], b: [f64; 3], g: f64, new: &mut Particles, min_overlap: &mut f64| {
-                    if g == 0.0 {
-                        return;
-                    }
-                    let arc = HelicalArc::new(pose.hub, pose.x_h, V3::from(a), V3::from(b));
-                    let length = arc.length();
-                    if length == 0.0 {
-                        return;
-                    }
-                    let n = ((length / hmax).ceil() as usize).clamp(1, 200);
-                    for q in 0..n {
-                        let (p0, p1) = (
-                            arc.at(q as f64 / n as f64),
-                            arc.at((q + 1) as f64 / n as f64),
-                        );
-                        let d = p1 - p0;
-                        *min_overlap = min_overlap.min(sigma / d.norm());
-                        let x = arc.at((q as f64 + 0.5) / n as f64);
-                        new.push([x.x, x.y, x.z], [g * d.x, g * d.y, g * d.z], sigma, owner);
-                    }
-                };
-            for b in 0..rot.blades {
-                let g = &gamma[ri][b];
-                for k in 0..ns {
-                    put(
-                        old[ri][b][k],
-                        old[ri][b][k + 1],
-                        rot.spin * (gamma_old[ri][b][k] - g[k]),
-                        owner,
-                        &mut new,
-                        min_overlap,
-                    );
-                }
-                for j in 0..=ns {
-                    let gl = if j > 0 { g[j - 1] } else { 0.0 };
-                    let gr = if j < ns { g[j] } else { 0.0 };
-                    put_arc(
-                        lines[ri][b][j],
-                        old[ri][b][j],
-                        rot.spin * (gl - gr),
-                        &mut new,
-                        min_overlap,
-                    );
-                }
-            }
-        }
-        new
-    }
-
     /// Section loads of every blade for the air velocities `air` at the targets (control points
     /// then nodes, per blade): forces about each hub, circulations, sections.
     #[allow(clippy::type_complexity)]
@@ -908,45 +609,14 @@ impl LlVvp {
         let sheet = self.sheet(&poses, &lines, &old, &gamma_old, &gamma, &mut min_overlap);
         diag.min_overlap = min_overlap;
         diag.shed += sheet.len();
-        // 5. Convection (eq. 11) and stretching (eq. 10) of every particle, the new ones included.
+        // 5. Convection (eq. 11) and stretching (eq. 10) of every particle, the new ones included
+        // (`wake.rs`).
         let mut all = std::mem::take(&mut self.state.particles);
         for i in 0..sheet.len() {
             all.push(sheet.x[i], sheet.alpha[i], sheet.sigma[i], sheet.owner[i]);
         }
-        // One sum per sub-step over the sources as they are after shedding: the particles with
-        // the new sheet, the lattice (fixed over the step) and the bound vortices of the final Γ.
         let bound_new = self.bound_particles(&poses, &gamma, 1.0);
-        let f_relax = self.cfg.relaxation;
-        let (ind, own) = if f_relax > 0.0 {
-            let own = self.field(&all.x, &SoaSources::new(all.sources()));
-            let rest = SoaSources::concat(&[lattice.sources(), bound_new.sources()]);
-            let mut ind = self.field(&all.x, &rest);
-            for (a, o) in ind.iter_mut().zip(&own) {
-                a.add(o);
-            }
-            (ind, own)
-        } else {
-            let src = SoaSources::concat(&[all.sources(), lattice.sources(), bound_new.sources()]);
-            (self.field(&all.x, &src), Vec::new())
-        };
-        let nu2h = 2.0 * self.cfg.kinematic_viscosity * h;
-        for i in 0..all.len() {
-            let g = ind[i];
-            let u = self.freestream + V3::from(g.u);
-            let a = all.alpha[i];
-            let mut da = [0.0; 3];
-            for (r, row) in g.grad.iter().enumerate() {
-                da[r] = row[0] * a[0] + row[1] * a[1] + row[2] * a[2];
-            }
-            for c in 0..3 {
-                all.x[i][c] += u[c] * h;
-                all.alpha[i][c] += da[c] * h;
-            }
-            if f_relax > 0.0 {
-                all.alpha[i] = relaxed(all.alpha[i], &own[i].grad, f_relax);
-            }
-            all.sigma[i] = (all.sigma[i] * all.sigma[i] + nu2h).sqrt();
-        }
+        self.convect(&mut all, lattice, &bound_new, h);
         // The lifting lines move with the air and become the next old lines.
         for (ri, rot) in self.rotors.iter().enumerate() {
             self.state.rotors[ri].old_line = (0..rot.blades)
@@ -961,41 +631,8 @@ impl LlVvp {
                 })
                 .collect();
         }
-        // 6. Cut-off and blow-up check.
-        let sigma = self.cfg.core_radius;
-        let before = all.len();
-        let hubs: Vec<V3> = poses.iter().map(|p| p.hub).collect();
-        let (cx, cr) = (self.cfg.cutoff_x, self.cfg.cutoff_radius);
-        let xs = all.x.clone();
-        let owners = all.owner.clone();
-        all.retain(|i| {
-            let x = xs[i];
-            let far_x = cx.is_some_and(|c| x[0] > c);
-            let far_r = cr.is_some_and(|r| (V3::from(x) - hubs[owners[i] as usize]).norm() > r);
-            !(far_x || far_r)
-        });
-        diag.removed += before - all.len();
-        for i in 0..all.len() {
-            let a = all.alpha[i];
-            let mag = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-            diag.max_alpha = diag.max_alpha.max(mag);
-            let ok = mag.is_finite()
-                && mag <= self.cfg.max_strength
-                && all.sigma[i].is_finite()
-                && all.sigma[i] > 0.0
-                && all.sigma[i] < 100.0 * sigma
-                && all.x[i].iter().all(|v| v.is_finite());
-            if !ok {
-                return Err(PropellerError::Failed {
-                    propeller: self.rotors[all.owner[i] as usize].name.clone(),
-                    step,
-                    msg: format!(
-                        "particle {i} blew up (|α| = {mag:e} m³/s, σ = {:e} m, x = {:?}); lower the time step or raise the core",
-                        all.sigma[i], all.x[i]
-                    ),
-                });
-            }
-        }
+        // 6. Cut-off and blow-up check (`wake.rs`).
+        self.cut_off(&mut all, &poses, diag, step)?;
         self.state.particles = all;
         Ok(out)
     }
@@ -1158,119 +795,5 @@ impl LlVvp {
                 core_radius: seg.core,
             }),
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A helix of radius r turning φ about the axis while advancing Δx has length √((r·φ)² + Δx²)
-    /// and keeps its radius; the arc ends exactly at both nodes. A sign slip in the azimuth would
-    /// turn the long way round (length ≈ r·(2π − φ)) or leave the end off `to`.
-    #[test]
-    fn helical_arc_follows_the_swept_helix() {
-        let hub = V3::new(0.3, -1.0, 0.2);
-        let axis = V3::new(-1.0, 0.0, 0.0);
-        let (y, z) = (V3::new(0.0, 1.0, 0.0), V3::new(0.0, 0.0, 1.0));
-        let (r, phi, dx) = (0.14, 0.6283, 0.0136);
-        for sign in [1.0_f64, -1.0] {
-            let from = hub + r * y;
-            let to = hub + dx * axis + r * ((sign * phi).cos() * y + (sign * phi).sin() * z);
-            let arc = HelicalArc::new(hub, axis, from, to);
-            assert!((arc.at(0.0) - from).norm() < 1e-15 && (arc.at(1.0) - to).norm() < 1e-15);
-            let mid = arc.at(0.5) - hub;
-            let radial = mid - mid.dot(&axis) * axis;
-            assert!(
-                (radial.norm() - r).abs() < 1e-15,
-                "radius {}",
-                radial.norm()
-            );
-            let exact = ((r * phi).powi(2) + dx * dx).sqrt();
-            assert!(
-                (arc.length() / exact - 1.0).abs() < 1e-4,
-                "length {} against {exact}",
-                arc.length()
-            );
-        }
-    }
-
-    /// Pedrizzetti's relaxation on a vortex ring of particles (radius R, N particles, spacing
-    /// 2πR/N = σ/2, α tangent): by the ring's mirror symmetry through any particle and the axis,
-    /// the other particles' vorticity at a particle is exactly tangent, so the relaxation leaves a
-    /// tangent α unchanged (to round-off) and turns a tilted one back: from an angle θ off the
-    /// tangent, (1 − f)·â + f·ω̂ makes tan θ' = (1 − f)·sin θ / ((1 − f)·cos θ + f), 14.03° from
-    /// θ = 20° at f = 0.3, with |α| kept to first order. A sign slip in the curl would turn it
-    /// away (θ' > θ) and a missing weight |α| would scale the strength by |ω|.
-    #[test]
-    fn relaxation_turns_a_tilted_ring_particle_back_to_the_ring() {
-        use crate::vpm::direct::induced_direct;
-        let (r, n, gamma) = (0.1_f64, 64usize, 0.5_f64);
-        let ds = 2.0 * std::f64::consts::PI * r / n as f64;
-        let sigma = 2.0 * ds;
-        let tangent = |k: usize| {
-            let phi = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
-            [-phi.sin(), phi.cos(), 0.0]
-        };
-        let mut x = Vec::new();
-        let mut alpha = Vec::new();
-        for k in 0..n {
-            let phi = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
-            x.push([r * phi.cos(), r * phi.sin(), 0.0]);
-            let t = tangent(k);
-            alpha.push([gamma * ds * t[0], gamma * ds * t[1], 0.0]);
-        }
-        let f = 0.3;
-        // Tangent: unchanged.
-        let sig = vec![sigma; n];
-        let src = crate::vpm::Sources {
-            x: &x,
-            alpha: &alpha,
-            sigma: &sig,
-        };
-        let ind = induced_direct(&x[..1], src);
-        let a = relaxed(alpha[0], &ind[0].grad, f);
-        for c in 0..3 {
-            assert!(
-                (a[c] - alpha[0][c]).abs() < 1e-12 * gamma * ds,
-                "{a:?} against {:?}",
-                alpha[0]
-            );
-        }
-        // Particle 0 tilted by 20° out of the ring's plane (its own strength does not enter the
-        // vorticity at itself: the self term is zero).
-        let th = 20f64.to_radians();
-        let t = tangent(0);
-        let tilted = [
-            gamma * ds * th.cos() * t[0],
-            gamma * ds * th.cos() * t[1],
-            gamma * ds * th.sin(),
-        ];
-        alpha[0] = tilted;
-        let src = crate::vpm::Sources {
-            x: &x,
-            alpha: &alpha,
-            sigma: &sig,
-        };
-        let ind = induced_direct(&x[..1], src);
-        let a = relaxed(tilted, &ind[0].grad, f);
-        let along = a[0] * t[0] + a[1] * t[1];
-        let angle = a[2].atan2(along).to_degrees();
-        let exact = ((1.0 - f) * th.sin())
-            .atan2((1.0 - f) * th.cos() + f)
-            .to_degrees();
-        assert!((exact - 14.03).abs() < 0.01, "{exact}");
-        assert!(
-            (angle - exact).abs() < 1e-9,
-            "θ' = {angle}° against {exact}°"
-        );
-        let na = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-        // |(1 − f)·â + f·t̂| = √((1 − f)² + f² + 2f(1 − f)·cos θ): 0.9964 of |α| at 20°.
-        let mag = ((1.0 - f).powi(2) + f * f + 2.0 * f * (1.0 - f) * th.cos()).sqrt();
-        assert!(
-            (na / (gamma * ds) - mag).abs() < 1e-12,
-            "|α'|/|α| = {}",
-            na / (gamma * ds)
-        );
     }
 }
