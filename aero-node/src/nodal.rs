@@ -34,9 +34,9 @@ impl NodalLoadSet {
     ) -> (Vector3<f64>, Vector3<f64>) {
         let mut f = Vector3::zeros();
         let mut m = Vector3::zeros();
-        for i in 0..self.force.len() {
-            f += self.force[i];
-            m += self.moment[i] + (positions[i] - o).cross(&self.force[i]);
+        for ((fi, mi), x) in self.force.iter().zip(&self.moment).zip(positions) {
+            f += fi;
+            m += mi + (x - o).cross(fi);
         }
         (f, m)
     }

@@ -110,6 +110,8 @@ impl Surface {
             .map(|d| d.to_radians())
             .collect();
         let mut frames = Vec::with_capacity(n);
+        // k indexes the neighbours k ± 1 as well as `twist`.
+        #[allow(clippy::needless_range_loop)]
         for k in 0..n {
             let p = |j: usize| geom.position[cfg.nodes[j]];
             let tangent = if k == 0 {

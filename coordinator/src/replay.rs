@@ -153,6 +153,8 @@ impl Comparer {
                     d.worst_step = step;
                 }
                 d.max_rel_error = d.max_rel_error.max(rel);
+                // Negated so that a NaN difference counts as exceeding the tolerance.
+                #[allow(clippy::neg_cmp_op_on_partial_ord)]
                 if !(abs <= self.atol + self.rtol * a.abs()) {
                     d.exceeded = true;
                 }

@@ -279,8 +279,7 @@ fn a_blown_up_particle_stops_the_run_naming_propeller_and_step() {
         .unwrap();
     let e = c
         .step(&step_request(0, dt, beam(3, &Matrix3::identity())))
-        .err()
-        .expect("the first shed particles exceed 1e-9 m³/s");
+        .expect_err("the first shed particles exceed 1e-9 m³/s");
     assert!(
         matches!(&e, ComponentError::Failed(m)
             if m.contains("propeller `P1`") && m.contains("step 0") && m.contains("blew up")),

@@ -939,8 +939,8 @@ mod tests {
             let sg = g.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
             for i in 0..3 {
                 assert!((o.u[i] - u[i]).abs() <= 1e-13 * su, "{:?} {:?}", o.u, u);
-                for l in 0..3 {
-                    assert!((o.grad[i][l] - g[i][l]).abs() <= 1e-13 * sg);
+                for (og, gg) in o.grad[i].iter().zip(&g[i]) {
+                    assert!((og - gg).abs() <= 1e-13 * sg);
                 }
             }
         }

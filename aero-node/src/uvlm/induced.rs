@@ -148,10 +148,10 @@ impl SegmentArrays {
                 u[1][k] = c[1] * fg;
                 u[2][k] = c[2] * fg;
             }
-            for k in 0..len {
-                v[0] += u[0][k];
-                v[1] += u[1][k];
-                v[2] += u[2][k];
+            for ((a, b), c) in u[0][..len].iter().zip(&u[1][..len]).zip(&u[2][..len]) {
+                v[0] += a;
+                v[1] += b;
+                v[2] += c;
             }
             start = end;
         }

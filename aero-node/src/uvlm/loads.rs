@@ -167,7 +167,9 @@ pub fn compute(inp: &LoadInput, cache: &mut BoundInfluence) -> LoadOutput {
         .iter()
         .map(|l| vec![Vector3::zeros(); l.n])
         .collect();
-    let mut col_moment_pts: Vec<Vec<Vec<(Vector3<f64>, Vector3<f64>)>>> =
+    // Per lattice, per column: the (point, force) pairs whose moment the column carries.
+    type PointForces = Vec<(Vector3<f64>, Vector3<f64>)>;
+    let mut col_moment_pts: Vec<Vec<PointForces>> =
         inp.lattices.iter().map(|l| vec![vec![]; l.n]).collect();
     for (fs, f) in force_segs.iter().zip(&forces) {
         let p = (fs.seg.a + fs.seg.b) * 0.5;

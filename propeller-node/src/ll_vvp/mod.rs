@@ -380,9 +380,9 @@ impl LlVvp {
         let hmax = sigma / self.cfg.overlap;
         let mut out = Particles::default();
         for (ri, (rot, pose)) in self.rotors.iter().zip(poses).enumerate() {
-            for b in 0..rot.blades {
+            for (b, gb) in gamma[ri].iter().enumerate().take(rot.blades) {
                 for (k, st) in rot.stations.iter().enumerate() {
-                    let g = sign * rot.spin * gamma[ri][b][k];
+                    let g = sign * rot.spin * gb[k];
                     let len = st.r_b - st.r_a;
                     let n = ((len / hmax).ceil() as usize).clamp(1, 200);
                     for q in 0..n {
