@@ -28,22 +28,40 @@ fn short_case(revolutions: f64, average: f64, spr: u32) -> IsolatedCase {
 /// impulse by less than 1.5 % of it (exact dynamics conserve it).
 #[test]
 fn wake_impulse_balances_the_lift_thrust() {
-    let c = short_case(2.0, 1.0, 5);
+    impulse_balance(0.0);
+}
+
+/// The same balance with the X-HALE case's relaxation of the strengths (0.3 per sub-step,
+/// cases/xhale-coupled.toml), which is not an exact dynamics: the force law must still hold,
+/// ρ·dI/dt = T_L within the same 1.5 %. (Pedrizzetti's relaxation as FLOWVPM applies it,
+/// keeping |α|, gave 1.045 here; the projection in `ll_vvp/wake.rs` 0.9945.) How the impulse
+/// splits between the step's new particles and the older ones is not checked: the relaxation of
+/// the young sheet moves some of it (3.4 % measured, 2026-12-21).
+#[test]
+fn wake_impulse_balances_the_lift_thrust_with_relaxation() {
+    impulse_balance(0.3);
+}
+
+fn impulse_balance(relaxation: f64) {
+    let mut c = short_case(2.0, 1.0, 5);
+    c.model.relaxation = relaxation;
     let p = run_point(&c.model, &c.files, &c.settings, 0.45, None).unwrap();
     let m = &p.momentum;
     let ratio = m.impulse_thrust / m.lift_thrust;
+    let evolution = (m.impulse_thrust - m.shed_impulse_thrust) / m.impulse_thrust;
     eprintln!(
-        "T {:.4} N, T_lift {:.4} N, ρ dI/dt {:.4} N (shed {:.4} N): ratio {ratio:.4}",
+        "relaxation {relaxation}: T {:.4} N, T_lift {:.4} N, ρ dI/dt {:.4} N (shed {:.4} N): ratio {ratio:.4}, older particles {evolution:.4}",
         p.thrust, m.lift_thrust, m.impulse_thrust, m.shed_impulse_thrust
     );
     // The impulse balance needs every particle shed to stay (no cut-off within 2 revolutions).
     assert_eq!(m.removed, 0, "the cut-off removed particles in the window");
     assert!((ratio - 1.0).abs() < 0.015, "ρ·dI/dt / T_L = {ratio:.4}");
-    let evolution = (m.impulse_thrust - m.shed_impulse_thrust) / m.impulse_thrust;
-    assert!(
-        evolution.abs() < 0.015,
-        "older particles changed the impulse by {evolution:.4}"
-    );
+    if relaxation == 0.0 {
+        assert!(
+            evolution.abs() < 0.015,
+            "older particles changed the impulse by {evolution:.4}"
+        );
+    }
     // Profile drag lowers the thrust below its lift part by D·sin φ: < 2 % for c_d/c_l ≈ 0.02.
     assert!(p.thrust < m.lift_thrust && p.thrust > 0.98 * m.lift_thrust);
     // The bound vortices induce no mean axial velocity on the disc (odd about each blade).
@@ -62,27 +80,52 @@ fn wake_impulse_balances_the_lift_thrust() {
 /// (what the wake carries; the profile drag is not in a vortex wake). Measured 0.955 and 0.971
 /// (2026-12-18); with the trailing lines as chords and the disc sampled without the piece the
 /// blades trailed since the last shedding, the annular ratio was 0.825.
+///
+/// With the X-HALE case's relaxation (0.3 per sub-step) the same run must keep the far-wake flux
+/// within the same 5 % and move the annular ratio by less than 0.01 (measured 2026-12-21: 0.947
+/// against 0.955, far-wake flux 0.975 against 0.971): the relaxation removes the strengths'
+/// components across the local vorticity, which carry little of the wake's momentum.
 #[test]
 fn thrust_matches_annular_momentum_theory_for_a_developed_wake() {
+    let plain = developed_wake(0.0);
+    assert!(
+        (plain.0 - 1.0).abs() < 0.05,
+        "annular / lift thrust = {:.4}",
+        plain.0
+    );
+    assert!(
+        (plain.1 - 1.0).abs() < 0.05,
+        "far-wake flux / lift thrust = {:.4}",
+        plain.1
+    );
+    let relaxed = developed_wake(0.3);
+    assert!(
+        (relaxed.1 - 1.0).abs() < 0.05,
+        "relaxed: far-wake flux / lift thrust = {:.4}",
+        relaxed.1
+    );
+    assert!(
+        (relaxed.0 - plain.0).abs() < 0.01,
+        "relaxed: annular / lift thrust {:.4} against {:.4}",
+        relaxed.0,
+        plain.0
+    );
+}
+
+/// The 20-revolution run at J = 0.45 with `relaxation`: (annular, far-wake flux at 8R) over the
+/// lift thrust.
+fn developed_wake(relaxation: f64) -> (f64, f64) {
     let mut c = short_case(20.0, 2.0, 5);
     c.model.cutoff_radius = None;
+    c.model.relaxation = relaxation;
     let p = run_point(&c.model, &c.files, &c.settings, 0.45, None).unwrap();
     let m = &p.momentum;
     let far = m.far.iter().find(|f| f.x_over_r == 8.0).unwrap();
     eprintln!(
-        "T_lift {:.4} N, annular {:.4} N (ratio {:.4}), far-wake flux at 8R {:.4} N, w̄ disc {:.3} far {:.3} m/s",
+        "relaxation {relaxation}: T_lift {:.4} N, annular {:.4} N (ratio {:.4}), far-wake flux at 8R {:.4} N, w̄ disc {:.3} far {:.3} m/s",
         m.lift_thrust, m.annular_thrust, m.ratio, far.momentum_flux, m.disc_mean_w, far.w_mean
     );
-    assert!(
-        (m.ratio - 1.0).abs() < 0.05,
-        "annular / lift thrust = {:.4}",
-        m.ratio
-    );
-    let flux = far.momentum_flux / m.lift_thrust;
-    assert!(
-        (flux - 1.0).abs() < 0.05,
-        "far-wake flux / lift thrust = {flux:.4}"
-    );
+    (m.ratio, far.momentum_flux / m.lift_thrust)
 }
 
 /// `propeller-node isolated CASE --out FILE.mcap` writes one channel per J with one `StepReply` per

@@ -52,12 +52,13 @@ pub struct LlVvpConfig {
     /// particles' `core_radius`. The surface's own vortex core is used where larger.
     #[serde(default)]
     pub lattice_core: Option<f64>,
-    /// Relaxation factor f of every particle's strength towards the vorticity of the particles'
-    /// own field at it, per sub-step (Pedrizzetti's, as FLOWVPM and DUST's divergence filter
-    /// apply it): α ← (1 − f)·α + f·|α|·ω/|ω|, ω = ∇ × u of the propellers' particles only (the
-    /// lattice's and the blades' vorticity is another body's: relaxing towards it would turn a
-    /// particle passing the wing spanwise). 0 (the default) turns it off; FLOWUnsteady's default
-    /// is 0.3. With f > 0 the particles' field and the rest are summed apart (two trees).
+    /// Relaxation factor f of every particle's strength towards the direction of the local
+    /// vorticity, per sub-step: α ← (1 − f)·α + f·(α·ω̂)·ω̂ (the part across ω decays), ω = ∇ × u
+    /// of the propellers' own vortex system, their particles and bound vortices (the lattice's
+    /// vorticity is another body's: relaxing towards it turned particles passing the wing
+    /// spanwise). A variant of Pedrizzetti's relaxation (FLOWVPM, DUST's divergence filter) that
+    /// does not lengthen α (`wake.rs`). 0 (the default) turns it off; FLOWUnsteady relaxes by 0.3
+    /// per step. With f > 0 the propellers' field and the lattice's are summed apart (two trees).
     #[serde(default)]
     pub relaxation: f64,
     /// The propellers.

@@ -14,7 +14,7 @@
 //!    ≤ σ/overlap so that σ/h ≥ overlap (eq. 9), α = Γ·Δl (`shedding.rs`);
 //! 5. convection (eq. 11) and stretching (eq. 10, classical (α·∇)u) by explicit Euler, viscous
 //!    diffusion by core spreading σ² ← σ² + 2νh, optionally (`relaxation` > 0) a relaxation of
-//!    α towards the particles' own vorticity (`wake.rs`);
+//!    α towards the direction of the propellers' own vorticity (`wake.rs`);
 //! 6. particles beyond the cut-off are removed; blown-up particles stop the run (`wake.rs`).
 //!
 //! The settings are `config.rs`'s [`LlVvpConfig`].

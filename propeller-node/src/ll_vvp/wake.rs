@@ -1,7 +1,7 @@
 //! The wake's particles over one sub-step (paper §2.4): convection (eq. 11) and stretching
 //! (eq. 10, classical (α·∇)u) by explicit Euler, viscous diffusion by core spreading
-//! σ² ← σ² + 2νh, optionally the relaxation of the strengths towards the particles' own
-//! vorticity; then the cut-off and the blow-up check.
+//! σ² ← σ² + 2νh, optionally the relaxation of the strengths towards the vorticity of the
+//! propellers' own vortex system; then the cut-off and the blow-up check.
 
 use super::{LlVvp, StepDiagnostics};
 use crate::error::PropellerError;
@@ -14,7 +14,8 @@ impl LlVvp {
     /// Moves every particle of `all` over h with the air, stretches and spreads it, in one sum
     /// per sub-step over the sources as they are after shedding: the particles with the new
     /// sheet, the `lattice` (fixed over the step) and the blades' `bound` vortices of the final
-    /// Γ; with `relaxation` > 0 the particles' own field is summed apart for the relaxation.
+    /// Γ; with `relaxation` > 0 the propellers' own field (particles and bound vortices) and
+    /// the lattice's are summed apart, the relaxation taking the vorticity of the first.
     pub(super) fn convect(
         &self,
         all: &mut Particles,
@@ -24,9 +25,11 @@ impl LlVvp {
     ) {
         let f_relax = self.cfg.relaxation;
         let (ind, own) = if f_relax > 0.0 {
-            let own = self.field(&all.x, &SoaSources::new(all.sources()));
-            let rest = SoaSources::concat(&[lattice.sources(), bound.sources()]);
-            let mut ind = self.field(&all.x, &rest);
+            let own = self.field(
+                &all.x,
+                &SoaSources::concat(&[all.sources(), bound.sources()]),
+            );
+            let mut ind = self.field(&all.x, &SoaSources::new(lattice.sources()));
             for (a, o) in ind.iter_mut().zip(&own) {
                 a.add(o);
             }
@@ -102,22 +105,29 @@ impl LlVvp {
     }
 }
 
-/// Pedrizzetti's relaxation of a strength `alpha` towards the vorticity ω = ∇ × u of the
-/// velocity gradient `grad` (grad[i][l] = ∂u_i/∂x_l) by the factor `f`: the direction turns
-/// towards ω, the magnitude |α| is kept as the weight of the new direction. Where ω vanishes
-/// (a lone particle) α is left alone.
+/// Relaxation of a strength `alpha` towards the direction of the vorticity ω = ∇ × u of the
+/// velocity gradient `grad` (grad[i][l] = ∂u_i/∂x_l) by the factor `f`: the part of α across ω
+/// decays by f, the part along it stays, α ← (1 − f)·α + f·(α·ω̂)·ω̂.
+///
+/// Pedrizzetti's relaxation as FLOWVPM applies it, α ← (1 − f)·α + f·|α|·ω̂, turns α instead and
+/// keeps |α|; where particles of different directions overlap (the shed and trailing lines of a
+/// sheet) that lengthens their sum (two crossed particles relaxed fully: √2 of it), and on the
+/// isolated propeller the wake's impulse grew 4.5 % faster than the blades' lift thrust over the
+/// first two revolutions (0.35 % without relaxation; tests/isolated.rs). The projection only
+/// removes the components across the local vorticity, which are what the stretching amplifies
+/// in a blow-up, conserves the sum of particles that share ω̂, and never flips or lengthens α.
+/// Where ω vanishes (a lone particle) α is left alone.
 fn relaxed(alpha: [f64; 3], grad: &[[f64; 3]; 3], f: f64) -> [f64; 3] {
     let w = [
         grad[2][1] - grad[1][2],
         grad[0][2] - grad[2][0],
         grad[1][0] - grad[0][1],
     ];
-    let nw = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-    if nw.is_nan() || nw <= 0.0 {
+    let nw2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+    if nw2.is_nan() || nw2 <= 0.0 {
         return alpha;
     }
-    let na = (alpha[0] * alpha[0] + alpha[1] * alpha[1] + alpha[2] * alpha[2]).sqrt();
-    let k = f * na / nw;
+    let k = f * (alpha[0] * w[0] + alpha[1] * w[1] + alpha[2] * w[2]) / nw2;
     [
         (1.0 - f) * alpha[0] + k * w[0],
         (1.0 - f) * alpha[1] + k * w[1],
@@ -129,13 +139,14 @@ fn relaxed(alpha: [f64; 3], grad: &[[f64; 3]; 3], f: f64) -> [f64; 3] {
 mod tests {
     use super::*;
 
-    /// Pedrizzetti's relaxation on a vortex ring of particles (radius R, N particles, spacing
+    /// The relaxation on a vortex ring of particles (radius R, N particles, spacing
     /// 2πR/N = σ/2, α tangent): by the ring's mirror symmetry through any particle and the axis,
     /// the other particles' vorticity at a particle is exactly tangent, so the relaxation leaves a
-    /// tangent α unchanged (to round-off) and turns a tilted one back: from an angle θ off the
-    /// tangent, (1 − f)·â + f·ω̂ makes tan θ' = (1 − f)·sin θ / ((1 − f)·cos θ + f), 14.03° from
-    /// θ = 20° at f = 0.3, with |α| kept to first order. A sign slip in the curl would turn it
-    /// away (θ' > θ) and a missing weight |α| would scale the strength by |ω|.
+    /// tangent α unchanged (to round-off), and a reversed one too (it is along ω̂: no flip); from
+    /// an angle θ off the tangent, (1 − f)·α + f·(α·t̂)·t̂ keeps the tangent part |α|·cos θ and
+    /// shrinks the rest to (1 − f)·|α|·sin θ: tan θ' = (1 − f)·tan θ, 14.30° from θ = 20° at
+    /// f = 0.3, |α'| = 0.9697·|α|. A wrong component in the curl would tilt ω̂ off the tangent
+    /// and change the tangent α; a relaxation that turned α towards ω̂ would flip the reversed one.
     #[test]
     fn relaxation_turns_a_tilted_ring_particle_back_to_the_ring() {
         use crate::vpm::direct::induced_direct;
@@ -155,52 +166,56 @@ mod tests {
             alpha.push([gamma * ds * t[0], gamma * ds * t[1], 0.0]);
         }
         let f = 0.3;
-        // Tangent: unchanged.
         let sig = vec![sigma; n];
-        let src = crate::vpm::Sources {
-            x: &x,
-            alpha: &alpha,
-            sigma: &sig,
+        let field_at_0 = |alpha: &[[f64; 3]]| {
+            let src = crate::vpm::Sources {
+                x: &x,
+                alpha,
+                sigma: &sig,
+            };
+            induced_direct(&x[..1], src)[0]
         };
-        let ind = induced_direct(&x[..1], src);
-        let a = relaxed(alpha[0], &ind[0].grad, f);
-        for c in 0..3 {
-            assert!(
-                (a[c] - alpha[0][c]).abs() < 1e-12 * gamma * ds,
-                "{a:?} against {:?}",
-                alpha[0]
-            );
+        let g = field_at_0(&alpha);
+        // The premise: the other particles' vorticity at particle 0 is along its tangent t̂.
+        let w = [
+            g.grad[2][1] - g.grad[1][2],
+            g.grad[0][2] - g.grad[2][0],
+            g.grad[1][0] - g.grad[0][1],
+        ];
+        let t = tangent(0);
+        let wn = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        let omega_sign = (w[0] * t[0] + w[1] * t[1] + w[2] * t[2]) / wn;
+        assert!((omega_sign - 1.0).abs() < 1e-12, "ω̂·t̂ = {omega_sign}");
+        for a0 in [alpha[0], alpha[0].map(|v| -v)] {
+            let a = relaxed(a0, &g.grad, f);
+            for c in 0..3 {
+                assert!(
+                    (a[c] - a0[c]).abs() < 1e-12 * gamma * ds,
+                    "{a:?} against {a0:?}"
+                );
+            }
         }
         // Particle 0 tilted by 20° out of the ring's plane (its own strength does not enter the
         // vorticity at itself: the self term is zero).
         let th = 20f64.to_radians();
-        let t = tangent(0);
         let tilted = [
             gamma * ds * th.cos() * t[0],
             gamma * ds * th.cos() * t[1],
             gamma * ds * th.sin(),
         ];
         alpha[0] = tilted;
-        let src = crate::vpm::Sources {
-            x: &x,
-            alpha: &alpha,
-            sigma: &sig,
-        };
-        let ind = induced_direct(&x[..1], src);
-        let a = relaxed(tilted, &ind[0].grad, f);
+        let a = relaxed(tilted, &field_at_0(&alpha).grad, f);
         let along = a[0] * t[0] + a[1] * t[1];
         let angle = a[2].atan2(along).to_degrees();
-        let exact = ((1.0 - f) * th.sin())
-            .atan2((1.0 - f) * th.cos() + f)
-            .to_degrees();
-        assert!((exact - 14.03).abs() < 0.01, "{exact}");
+        let exact = ((1.0 - f) * th.tan()).atan().to_degrees();
+        assert!((exact - 14.30).abs() < 0.01, "{exact}");
         assert!(
             (angle - exact).abs() < 1e-9,
             "θ' = {angle}° against {exact}°"
         );
         let na = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-        // |(1 − f)·â + f·t̂| = √((1 − f)² + f² + 2f(1 − f)·cos θ): 0.9964 of |α| at 20°.
-        let mag = ((1.0 - f).powi(2) + f * f + 2.0 * f * (1.0 - f) * th.cos()).sqrt();
+        let mag = (th.cos().powi(2) + ((1.0 - f) * th.sin()).powi(2)).sqrt();
+        assert!((mag - 0.9697).abs() < 1e-4, "{mag}");
         assert!(
             (na / (gamma * ds) - mag).abs() < 1e-12,
             "|α'|/|α| = {}",
