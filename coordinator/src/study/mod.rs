@@ -538,7 +538,7 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
         outcomes.len(),
         opts.out.display()
     );
-    let mut running: Vec<(RunOutcome, Child, Instant)> = Vec::new();
+    let mut running: Vec<Slot> = Vec::new();
     queue.reverse();
     while !queue.is_empty() || !running.is_empty() {
         while running.len() < parallel {
@@ -565,39 +565,63 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
                 .spawn()
                 .context("starting slipstream run")?;
             eprintln!("slipstream study: started {}", o.run.name);
-            running.push((o, child, Instant::now()));
+            running.push(Slot::Running(Box::new(o), child, Instant::now()));
         }
         std::thread::sleep(Duration::from_millis(200));
+        // A run's wall time ends when its process does, whatever the other slots are doing; its
+        // identification and replay then run on a thread that keeps the slot until they end.
         let mut i = 0;
         while i < running.len() {
-            if let Some(status) = running[i].1.try_wait()? {
-                let (mut o, _, t0) = running.swap_remove(i);
-                o.wall_s = Some(t0.elapsed().as_secs_f64());
-                if status.success() {
-                    if let Err(e) = identify(&exe, &o, &study.study.identify) {
-                        o.error = Some(format!("identification: {e:#}"));
+            match &mut running[i] {
+                Slot::Running(_, child, _) => {
+                    let Some(status) = child.try_wait()? else {
+                        i += 1;
+                        continue;
+                    };
+                    let Slot::Running(o, _, t0) = running.swap_remove(i) else {
+                        unreachable!()
+                    };
+                    let mut o = *o;
+                    o.wall_s = Some(t0.elapsed().as_secs_f64());
+                    if let Some(w) = o.wall_s {
+                        std::fs::write(o.dir.join("wall_s"), format!("{w}\n"))?;
                     }
-                    if !opts.no_replay {
-                        replay_propeller(&exe, &o);
+                    if !status.success() {
+                        o.error = Some(format!(
+                            "slipstream run exited with {status} (see {})",
+                            o.dir.join("run.log").display()
+                        ));
                     }
-                } else {
-                    o.error = Some(format!(
-                        "slipstream run exited with {status} (see {})",
-                        o.dir.join("run.log").display()
-                    ));
+                    let (exe, settings, replay) =
+                        (exe.clone(), study.study.identify.clone(), !opts.no_replay);
+                    running.push(Slot::Finishing(std::thread::spawn(move || {
+                        if o.error.is_none() {
+                            if let Err(e) = identify(&exe, &o, &settings) {
+                                o.error = Some(format!("identification: {e:#}"));
+                            }
+                            if replay {
+                                replay_propeller(&exe, &o);
+                            }
+                        }
+                        o
+                    })));
                 }
-                eprintln!(
-                    "slipstream study: {} {} in {:.1} s",
-                    o.run.name,
-                    o.error.as_deref().unwrap_or("done"),
-                    o.wall_s.unwrap_or(0.0)
-                );
-                if let Some(w) = o.wall_s {
-                    std::fs::write(o.dir.join("wall_s"), format!("{w}\n"))?;
+                Slot::Finishing(h) if h.is_finished() => {
+                    let Slot::Finishing(h) = running.swap_remove(i) else {
+                        unreachable!()
+                    };
+                    let o = h
+                        .join()
+                        .map_err(|_| anyhow::anyhow!("a run's identification thread panicked"))?;
+                    eprintln!(
+                        "slipstream study: {} {} in {:.1} s",
+                        o.run.name,
+                        o.error.as_deref().unwrap_or("done"),
+                        o.wall_s.unwrap_or(0.0)
+                    );
+                    outcomes.push(o);
                 }
-                outcomes.push(o);
-            } else {
-                i += 1;
+                Slot::Finishing(_) => i += 1,
             }
         }
     }
@@ -637,6 +661,13 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
     Ok(path)
 }
 
+/// A place among the `parallel` runs at a time: a `slipstream run` in progress (with its start),
+/// or its identification and propeller replay on a thread.
+enum Slot {
+    Running(Box<RunOutcome>, Child, Instant),
+    Finishing(std::thread::JoinHandle<RunOutcome>),
+}
+
 /// Steps of a run (its recording grows with them).
 fn steps(r: &PlannedRun) -> f64 {
     ((r.t_end - r.t0) / r.dt).max(1.0)
@@ -663,7 +694,7 @@ fn expected_bytes(o: &RunOutcome, done: &[RunOutcome]) -> Option<(u64, String)> 
 fn room_for(
     o: &RunOutcome,
     done: &[RunOutcome],
-    running: &[(RunOutcome, Child, Instant)],
+    running: &[Slot],
     out: &Path,
 ) -> std::result::Result<(), String> {
     use recordings::disk::{free_bytes, human};
@@ -672,7 +703,11 @@ fn room_for(
     };
     let pending: u64 = running
         .iter()
-        .filter_map(|(r, _, _)| {
+        .filter_map(|slot| {
+            // A finishing run's recording is complete.
+            let Slot::Running(r, _, _) = slot else {
+                return None;
+            };
             let (total, _) = expected_bytes(r, done)?;
             let now = std::fs::metadata(r.recording()).map_or(0, |m| m.len());
             Some(total.saturating_sub(now))
