@@ -203,7 +203,9 @@ pub fn load_recording(
     outputs: Option<&[String]>,
 ) -> Result<(IdData, usize)> {
     let p = path.display();
-    let rec = Recording::open(path)?;
+    // The beam's requests and replies only (a full X-HALE recording is 10–12 GB, mostly the
+    // propeller's and the UVLM's fields).
+    let rec = Recording::open_topics(path, |t| t.starts_with("structure/"))?;
     if let Some(t) = &rec.truncated {
         tracing::warn!(
             "{p}: the recording is cut short ({}); identifying from the {} messages read",

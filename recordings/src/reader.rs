@@ -68,11 +68,117 @@ pub struct Recording {
 impl Recording {
     /// Read `path`, tolerating a truncated tail.
     pub fn open(path: &Path) -> Result<Recording, ReadError> {
-        let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
+        Self::open_topics(path, |_| true)
+    }
+
+    /// Read `path` keeping only the messages of the topics `keep` accepts (channels, metadata
+    /// and attachments are all kept), streaming the file: memory holds the kept messages, not
+    /// the file. A full X-HALE recording is 10–12 GB, more than half of this machine's memory
+    /// once read whole, and its beam histories are a few MB of it.
+    pub fn open_topics(path: &Path, keep: impl Fn(&str) -> bool) -> Result<Recording, ReadError> {
+        use mcap::records::Record;
+        use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+        use std::io::Read;
+        let io = |source| ReadError::Io {
             path: path.into(),
             source,
-        })?;
-        Self::from_bytes(path, &bytes)
+        };
+        let mut file = std::fs::File::open(path).map_err(io)?;
+        let file_size = file.metadata().map_err(io)?.len();
+        let mut magic = [0u8; 8];
+        let got = file.read(&mut magic).map_err(io)?;
+        if got < magic.len() || &magic != b"\x89MCAP0\r\n" {
+            return Err(ReadError::NotMcap {
+                path: path.into(),
+                detail: "it does not start with the MCAP magic".into(),
+            });
+        }
+        let mut rec = Recording {
+            path: path.into(),
+            file_size,
+            channels: BTreeMap::new(),
+            messages: Vec::new(),
+            metadata: Vec::new(),
+            attachments: Vec::new(),
+            truncated: None,
+        };
+        let mut schema_names: BTreeMap<u16, String> = BTreeMap::new();
+        let mut kept: BTreeMap<u16, bool> = BTreeMap::new();
+        let mut saw_footer = false;
+        let mut reader = LinearReader::new_with_options(
+            LinearReaderOptions::default()
+                .with_skip_start_magic(true)
+                .with_skip_end_magic(true),
+        );
+        let mut failure: Option<String> = None;
+        while let Some(event) = reader.next_event() {
+            let (opcode, data) = match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let n = file.read(reader.insert(need)).map_err(io)?;
+                    reader.notify_read(n);
+                    continue;
+                }
+                Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
+                Err(e) => {
+                    failure = Some(e.to_string());
+                    break;
+                }
+            };
+            // Messages of topics not kept are skipped before parsing.
+            if opcode == mcap::records::op::MESSAGE && data.len() >= 2 {
+                let channel = u16::from_le_bytes([data[0], data[1]]);
+                if !kept.get(&channel).copied().unwrap_or(true) {
+                    continue;
+                }
+            }
+            let record = match mcap::parse_record(opcode, data) {
+                Ok(r) => r,
+                Err(e) => {
+                    failure = Some(e.to_string());
+                    break;
+                }
+            };
+            match record {
+                Record::Schema { header, .. } => {
+                    schema_names.insert(header.id, header.name);
+                }
+                Record::Channel(c) => {
+                    let schema = schema_names.get(&c.schema_id).cloned().unwrap_or_default();
+                    kept.insert(c.id, keep(&c.topic));
+                    rec.channels.insert(
+                        c.id,
+                        ChannelInfo {
+                            topic: c.topic,
+                            schema,
+                        },
+                    );
+                }
+                Record::Message { header, data } => rec.messages.push(RecordedMessage {
+                    channel: header.channel_id,
+                    log_time: header.log_time,
+                    data: data.into_owned(),
+                }),
+                Record::Metadata(m) => rec.metadata.push((m.name, m.metadata)),
+                Record::Attachment { header, data, .. } => {
+                    rec.attachments
+                        .push((header.name, header.media_type, data.into_owned()))
+                }
+                Record::Footer(_) => saw_footer = true,
+                _ => {}
+            }
+        }
+        let reason = failure.or_else(|| {
+            (!saw_footer)
+                .then(|| "the file ends before its footer (the writer did not finish)".to_string())
+        });
+        if let Some(reason) = reason {
+            rec.truncated = Some(Truncation {
+                messages_read: rec.messages.len(),
+                last_log_time: rec.messages.last().map(|m| m.log_time),
+                reason,
+            });
+        }
+        Ok(rec)
     }
 
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, ReadError> {
@@ -195,5 +301,70 @@ impl Recording {
             .iter()
             .find(|(n, _)| n == name)
             .map(|(_, m)| m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::writer::Recorder;
+    use schemas::v1;
+
+    /// `open_topics` keeps the accepted topics' messages only (in order, with their times and
+    /// bytes), every channel, and the metadata; on a file cut in its last chunk it returns what
+    /// the complete chunks hold and says it was cut.
+    #[test]
+    fn open_topics_keeps_the_chosen_topics_and_reads_a_cut_file() {
+        let dir = std::env::temp_dir().join(format!("open-topics-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("r.mcap");
+        let mut w = Recorder::create(&path).unwrap();
+        w.metadata("run", [("case".to_string(), "x".to_string())].into())
+            .unwrap();
+        for k in 0..200u64 {
+            // 4 kB of incompressible-enough bytes per message: the data section, not the
+            // summary (schemas, indexes), is most of the file.
+            let req = v1::StateSnapshot {
+                step: k,
+                data: (0..4096u64)
+                    .map(|i| ((i * 2654435761 + k * 97) >> 7) as u8)
+                    .collect(),
+                ..Default::default()
+            };
+            let t = k as f64 * 0.01;
+            w.write("a/step/request", t, &req).unwrap();
+            w.write("b/step/request", t, &req).unwrap();
+            if k == 99 {
+                w.flush().unwrap();
+            }
+        }
+        w.finish().unwrap();
+        let all = Recording::open(&path).unwrap();
+        let some = Recording::open_topics(&path, |t| t == "b/step/request").unwrap();
+        assert!(all.truncated.is_none() && some.truncated.is_none());
+        assert_eq!(all.messages.len(), 400);
+        assert_eq!(some.channels.len(), all.channels.len());
+        assert_eq!(some.metadata, all.metadata);
+        let b: Vec<&RecordedMessage> = all.on("b/step/request").collect();
+        assert_eq!(some.messages.len(), 200);
+        for (m, n) in some.messages.iter().zip(b) {
+            assert_eq!((m.log_time, &m.data), (n.log_time, &n.data));
+        }
+        // Cut halfway through the data: the messages of the chunks before the cut remain, in
+        // order (the chunks hold fewer than the 100 steps between the flushes: the writer cuts
+        // chunks by size too).
+        let bytes = std::fs::read(&path).unwrap();
+        let cut = dir.join("cut.mcap");
+        std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+        let c = Recording::open_topics(&cut, |t| t == "b/step/request").unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(c.truncated.is_some());
+        assert!(
+            (50..150).contains(&c.messages.len()),
+            "{} messages, {:?}",
+            c.messages.len(),
+            c.truncated
+        );
+        assert!(c.messages.iter().zip(&some.messages).all(|(m, n)| m.data == n.data));
     }
 }

@@ -54,7 +54,10 @@ pub fn twist_deg(q: [f64; 4], q0: [f64; 4]) -> f64 {
 
 /// Read the histories of `probe` from the recording at `path`, whose coupling step is `dt`.
 pub fn history(path: &Path, probe: u32, dt: f64) -> Result<History> {
-    let rec = Recording::open(path)?;
+    // The beam's messages and the UVLM's replies (for the lift) only.
+    let rec = Recording::open_topics(path, |t| {
+        t.starts_with("structure/") || t == "aero/step/reply" || t == "aero/trim/reply"
+    })?;
     let p = path.display();
     let conf = rec
         .decode_all::<v1::ConfigureReply>("structure/configure/reply")
