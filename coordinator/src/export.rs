@@ -9,7 +9,8 @@ use std::path::Path;
 
 /// Write the CSV; returns (rows, columns) and a note when the recording was cut short.
 pub fn export(file: &Path, topic: &str, csv: &Path) -> Result<(usize, usize, Option<String>)> {
-    let rec = Recording::open(file)?;
+    // The one topic's messages only (a full X-HALE recording is 10–12 GB).
+    let rec = Recording::open_topics(file, |t| t == topic)?;
     let Some((_, channel)) = rec.channels.iter().find(|(_, c)| c.topic == topic) else {
         let topics: Vec<&str> = rec.channels.values().map(|c| c.topic.as_str()).collect();
         bail!(
