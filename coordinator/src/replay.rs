@@ -201,12 +201,14 @@ fn replay_run_id(prefix: &str) -> String {
 
 /// Drive one node with the recorded inputs and compare its outputs.
 pub fn node_replay(file: &Path, opts: &NodeReplayOptions) -> Result<NodeReplayReport> {
-    let rec = Recording::open(file)?;
-    check_protocol(&rec)?;
     let role = opts.role.as_str();
     if !crate::case::ROLES.contains(&role) {
         bail!("unknown role `{role}`: the roles are structure, aero and propeller");
     }
+    // The node's own messages only: the other nodes' are most of a big recording.
+    let prefix = format!("{role}/");
+    let rec = Recording::open_topics(file, |t| t.starts_with(&prefix))?;
+    check_protocol(&rec)?;
     let configure: Vec<v1::ConfigureRequest> = decode(&rec, &format!("{role}/configure/request"))?;
     let recorded_config: Vec<v1::ConfigureReply> =
         decode(&rec, &format!("{role}/configure/reply"))?;
