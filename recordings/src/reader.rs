@@ -87,7 +87,7 @@ impl Recording {
         let file_size = file.metadata().map_err(io)?.len();
         let mut magic = [0u8; 8];
         let got = file.read(&mut magic).map_err(io)?;
-        if got < magic.len() || &magic != b"\x89MCAP0\r\n" {
+        if got < magic.len() || magic[..] != *mcap::MAGIC {
             return Err(ReadError::NotMcap {
                 path: path.into(),
                 detail: "it does not start with the MCAP magic".into(),
@@ -176,84 +176,6 @@ impl Recording {
                 messages_read: rec.messages.len(),
                 last_log_time: rec.messages.last().map(|m| m.log_time),
                 reason,
-            });
-        }
-        Ok(rec)
-    }
-
-    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, ReadError> {
-        const MAGIC: &[u8] = b"\x89MCAP0\r\n";
-        if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-            return Err(ReadError::NotMcap {
-                path: path.into(),
-                detail: "it does not start with the MCAP magic".into(),
-            });
-        }
-        let mut rec = Recording {
-            path: path.into(),
-            file_size: bytes.len() as u64,
-            channels: BTreeMap::new(),
-            messages: Vec::new(),
-            metadata: Vec::new(),
-            attachments: Vec::new(),
-            truncated: None,
-        };
-        let mut schema_names: BTreeMap<u16, String> = BTreeMap::new();
-        let mut saw_footer = false;
-        let reader = mcap::read::ChunkFlattener::new_with_options(
-            bytes,
-            mcap::read::Options::IgnoreEndMagic.into(),
-        )
-        .map_err(|e| ReadError::NotMcap {
-            path: path.into(),
-            detail: e.to_string(),
-        })?;
-        use mcap::records::Record;
-        for record in reader {
-            let record = match record {
-                Ok(r) => r,
-                Err(e) => {
-                    rec.truncated = Some(Truncation {
-                        messages_read: rec.messages.len(),
-                        last_log_time: rec.messages.last().map(|m| m.log_time),
-                        reason: e.to_string(),
-                    });
-                    break;
-                }
-            };
-            match record {
-                Record::Schema { header, .. } => {
-                    schema_names.insert(header.id, header.name);
-                }
-                Record::Channel(c) => {
-                    let schema = schema_names.get(&c.schema_id).cloned().unwrap_or_default();
-                    rec.channels.insert(
-                        c.id,
-                        ChannelInfo {
-                            topic: c.topic,
-                            schema,
-                        },
-                    );
-                }
-                Record::Message { header, data } => rec.messages.push(RecordedMessage {
-                    channel: header.channel_id,
-                    log_time: header.log_time,
-                    data: data.into_owned(),
-                }),
-                Record::Metadata(m) => rec.metadata.push((m.name, m.metadata)),
-                Record::Attachment { header, data, .. } => {
-                    rec.attachments
-                        .push((header.name, header.media_type, data.into_owned()))
-                }
-                Record::Footer(_) => saw_footer = true,
-                _ => {}
-            }
-        }
-        if rec.truncated.is_none() && !saw_footer {
-            rec.truncated = Some(Truncation {
-                messages_read: rec.messages.len(),
-                last_log_time: rec.messages.last().map(|m| m.log_time),
-                reason: "the file ends before its footer (the writer did not finish)".into(),
             });
         }
         Ok(rec)
@@ -365,6 +287,10 @@ mod tests {
             c.messages.len(),
             c.truncated
         );
-        assert!(c.messages.iter().zip(&some.messages).all(|(m, n)| m.data == n.data));
+        assert!(c
+            .messages
+            .iter()
+            .zip(&some.messages)
+            .all(|(m, n)| m.data == n.data));
     }
 }

@@ -582,10 +582,9 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
                         unreachable!()
                     };
                     let mut o = *o;
-                    o.wall_s = Some(t0.elapsed().as_secs_f64());
-                    if let Some(w) = o.wall_s {
-                        std::fs::write(o.dir.join("wall_s"), format!("{w}\n"))?;
-                    }
+                    let wall = t0.elapsed().as_secs_f64();
+                    std::fs::write(o.dir.join("wall_s"), format!("{wall}\n"))?;
+                    o.wall_s = Some(wall);
                     if !status.success() {
                         o.error = Some(format!(
                             "slipstream run exited with {status} (see {})",
