@@ -1,7 +1,7 @@
 //! `slipstream info FILE`: what a recording holds.
 
 use anyhow::Result;
-use recordings::Recording;
+use recordings::MessageStream;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -80,23 +80,51 @@ pub struct NodeInfo {
     pub host: String,
 }
 
+/// Read `path` message by message (a full X-HALE recording is 10–12 GB): per channel its
+/// counts and time span; step replies' wall times and checkpoints' steps as they come.
 pub fn info(path: &Path) -> Result<Info> {
-    let rec = Recording::open(path)?;
+    let mut stream = MessageStream::open(path, |_| true)?;
     let mut stats: BTreeMap<u16, ChannelStats> = BTreeMap::new();
-    for m in &rec.messages {
-        let s = stats.entry(m.channel).or_insert_with(|| {
-            let ch = rec.channels.get(&m.channel);
-            ChannelStats {
-                topic: ch.map(|c| c.topic.clone()).unwrap_or_default(),
-                schema: ch.map(|c| c.schema.clone()).unwrap_or_default(),
-                first_time_s: m.log_time as f64 * 1e-9,
-                ..Default::default()
-            }
+    let mut checkpoints: BTreeMap<String, Vec<u64>> = BTreeMap::new();
+    let mut wall_times: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let (mut messages, mut start, mut end) = (0u64, f64::INFINITY, 0.0f64);
+    while let Some(m) = stream.next_message()? {
+        let topic = stream.topic(&m);
+        let time = m.log_time as f64 * 1e-9;
+        let s = stats.entry(m.channel).or_insert_with(|| ChannelStats {
+            topic: topic.to_string(),
+            schema: stream
+                .channels
+                .get(&m.channel)
+                .map(|c| c.schema.clone())
+                .unwrap_or_default(),
+            first_time_s: time,
+            ..Default::default()
         });
         s.messages += 1;
         s.bytes += m.data.len() as u64;
-        s.last_time_s = m.log_time as f64 * 1e-9;
+        s.last_time_s = time;
+        messages += 1;
+        start = start.min(time);
+        end = end.max(time);
+        if let Some(role) = topic.strip_suffix("/save/reply") {
+            if let Ok(ack) = <schemas::v1::Ack as prost::Message>::decode(m.data.as_slice()) {
+                if let Some(snap) = ack.snapshot {
+                    checkpoints.entry(role.into()).or_default().push(snap.step);
+                }
+            }
+        } else if let Some(role) = topic.strip_suffix("/step/reply") {
+            if let Ok(r) = <schemas::v1::StepReply as prost::Message>::decode(m.data.as_slice()) {
+                if let Some(d) = r.diagnostics {
+                    wall_times
+                        .entry(role.into())
+                        .or_default()
+                        .push(d.wall_time_s);
+                }
+            }
+        }
     }
+    let rec = stream.into_recording(Vec::new());
     for s in stats.values_mut() {
         let span = s.last_time_s - s.first_time_s;
         s.rate_hz = if span > 0.0 {
@@ -129,39 +157,16 @@ pub fn info(path: &Path) -> Result<Info> {
             }
         }
     }
-    let mut checkpoints: BTreeMap<String, Vec<u64>> = BTreeMap::new();
-    for (ch, c) in &rec.channels {
-        if let Some(role) = c.topic.strip_suffix("/save/reply") {
-            for m in rec.messages.iter().filter(|m| m.channel == *ch) {
-                if let Ok(ack) = <schemas::v1::Ack as prost::Message>::decode(m.data.as_slice()) {
-                    if let Some(snap) = ack.snapshot {
-                        checkpoints.entry(role.into()).or_default().push(snap.step);
-                    }
-                }
-            }
-        }
-    }
-    let mut step_times = BTreeMap::new();
-    for c in rec.channels.values() {
-        if let Some(role) = c.topic.strip_suffix("/step/reply") {
-            let t: Vec<f64> = rec
-                .decode_all::<schemas::v1::StepReply>(&c.topic)
-                .unwrap_or_default()
-                .iter()
-                .filter_map(|(_, r)| r.diagnostics.as_ref().map(|d| d.wall_time_s))
-                .collect();
-            if let Some(st) = StepTimes::of(t) {
-                step_times.insert(role.to_string(), st);
-            }
-        }
-    }
-    let times = rec.messages.iter().map(|m| m.log_time as f64 * 1e-9);
+    let step_times = wall_times
+        .into_iter()
+        .filter_map(|(role, t)| StepTimes::of(t).map(|st| (role, st)))
+        .collect();
     Ok(Info {
         path: path.display().to_string(),
         file_bytes: rec.file_size,
-        messages: rec.messages.len() as u64,
-        start_time_s: times.clone().fold(f64::INFINITY, f64::min).min(f64::MAX),
-        end_time_s: times.fold(0.0, f64::max),
+        messages,
+        start_time_s: start.min(f64::MAX),
+        end_time_s: end,
         run_id: meta.and_then(|m| m.get("run_id").cloned()),
         protocol_version: meta.and_then(|m| m.get("protocol_version").cloned()),
         coordinator_commit: meta.and_then(|m| m.get("coordinator_commit").cloned()),

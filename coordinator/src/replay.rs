@@ -9,26 +9,30 @@
 use crate::launch;
 use anyhow::{anyhow, bail, Context, Result};
 use recordings::flatten::{self, Columns};
-use recordings::Recording;
+use recordings::reader::RecordedMessage;
+use recordings::{MessageStream, Recording};
 use runtime::remote::{status, CoordinatorSession, RemoteNode};
 use schemas::keys::Verb;
 use schemas::v1;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
 /// Refuse a recording written with another protocol version, naming both.
 pub fn check_protocol(rec: &Recording) -> Result<()> {
-    let meta = rec
-        .metadata_named(recordings::RUN_METADATA)
-        .ok_or_else(|| {
-            anyhow!(
-                "{} has no `{}` metadata: not a slipstream run",
-                rec.path.display(),
-                recordings::RUN_METADATA
-            )
-        })?;
+    check_run_metadata(&rec.path, rec.metadata_named(recordings::RUN_METADATA))
+}
+
+/// [`check_protocol`] on the run's metadata record (`None`: the file has none).
+fn check_run_metadata(path: &Path, meta: Option<&BTreeMap<String, String>>) -> Result<()> {
+    let meta = meta.ok_or_else(|| {
+        anyhow!(
+            "{} has no `{}` metadata: not a slipstream run",
+            path.display(),
+            recordings::RUN_METADATA
+        )
+    })?;
     let v = meta
         .get("protocol_version")
         .map(String::as_str)
@@ -36,7 +40,7 @@ pub fn check_protocol(rec: &Recording) -> Result<()> {
     if v != schemas::PROTOCOL_VERSION.to_string() {
         bail!(
             "{} was recorded with protocol version {v}; this slipstream speaks version {}",
-            rec.path.display(),
+            path.display(),
             schemas::PROTOCOL_VERSION
         );
     }
@@ -180,12 +184,65 @@ fn exchange_columns(ex: Option<&v1::Exchange>) -> Columns {
     c
 }
 
-fn decode<M: prost::Message + Default>(rec: &Recording, topic: &str) -> Result<Vec<M>> {
-    Ok(rec
-        .decode_all::<M>(topic)?
-        .into_iter()
-        .map(|(_, m)| m)
-        .collect())
+/// Decode the `index`-th kept message of the stream, on `topic`, as `M`.
+fn decode<M: prost::Message + Default>(
+    path: &Path,
+    topic: &str,
+    index: usize,
+    m: &RecordedMessage,
+) -> Result<M> {
+    M::decode(m.data.as_slice()).with_context(|| {
+        format!(
+            "{}: message {index} on {topic} does not decode as {}",
+            path.display(),
+            std::any::type_name::<M>()
+        )
+    })
+}
+
+/// What a node replay starts from: the recorded configure request and reply of the node (its
+/// first messages), and the node's next message, read past them to reach the run's metadata
+/// (written once every node is configured).
+struct Start {
+    request: v1::ConfigureRequest,
+    reply: v1::ConfigureReply,
+    next: Option<RecordedMessage>,
+}
+
+fn read_configure(stream: &mut MessageStream, role: &str) -> Result<Start> {
+    let (mut req, mut rep) = (None, None);
+    let mut index = 0;
+    while req.is_none() || rep.is_none() {
+        let Some(m) = stream.next_message()? else {
+            break;
+        };
+        let topic = stream.topic(&m).to_string();
+        match topic.strip_prefix(role).unwrap_or("") {
+            "/configure/request" => req = Some(decode(stream.path(), &topic, index, &m)?),
+            "/configure/reply" => rep = Some(decode(stream.path(), &topic, index, &m)?),
+            "/trim/request" | "/step/request" => bail!(
+                "{}: the {role} node's {topic} comes before its configure request and reply",
+                stream.path().display()
+            ),
+            _ => {}
+        }
+        index += 1;
+    }
+    let (Some(request), Some(reply)) = (req, rep) else {
+        bail!(
+            "{} has no {role} node (no {role}/configure request and reply)",
+            stream.path().display()
+        );
+    };
+    let next = match stream.metadata_named(recordings::RUN_METADATA) {
+        Some(_) => None,
+        None => stream.next_message()?,
+    };
+    Ok(Start {
+        request,
+        reply,
+        next,
+    })
 }
 
 fn replay_run_id(prefix: &str) -> String {
@@ -199,7 +256,8 @@ fn replay_run_id(prefix: &str) -> String {
     )
 }
 
-/// Drive one node with the recorded inputs and compare its outputs.
+/// Drive one node with the recorded inputs and compare its outputs. The recording is read as
+/// the replay goes (a full X-HALE recording is 10–12 GB): memory holds a few steps.
 pub fn node_replay(file: &Path, opts: &NodeReplayOptions) -> Result<NodeReplayReport> {
     let role = opts.role.as_str();
     if !crate::case::ROLES.contains(&role) {
@@ -207,33 +265,13 @@ pub fn node_replay(file: &Path, opts: &NodeReplayOptions) -> Result<NodeReplayRe
     }
     // The node's own messages only: the other nodes' are most of a big recording.
     let prefix = format!("{role}/");
-    let rec = Recording::open_topics(file, |t| t.starts_with(&prefix))?;
-    check_protocol(&rec)?;
-    let configure: Vec<v1::ConfigureRequest> = decode(&rec, &format!("{role}/configure/request"))?;
-    let recorded_config: Vec<v1::ConfigureReply> =
-        decode(&rec, &format!("{role}/configure/reply"))?;
-    let (Some(mut creq), Some(crep)) = (
-        configure.into_iter().next(),
-        recorded_config.into_iter().next(),
-    ) else {
-        bail!(
-            "{} has no {role} node (no {role}/configure messages)",
-            file.display()
-        );
-    };
-    let trim_requests: Vec<v1::StepRequest> = decode(&rec, &format!("{role}/trim/request"))?;
-    let trim_replies: Vec<v1::StepReply> = decode(&rec, &format!("{role}/trim/reply"))?;
-    let trims = trim_requests.len().min(trim_replies.len());
-    let requests: Vec<v1::StepRequest> = decode(&rec, &format!("{role}/step/request"))?;
-    let replies: Vec<v1::StepReply> = decode(&rec, &format!("{role}/step/reply"))?;
-    let steps = requests.len().min(replies.len());
-    if let Some(t) = &rec.truncated {
-        eprintln!(
-            "slipstream: {} is cut short ({}); replaying the {steps} complete steps",
-            file.display(),
-            t.reason
-        );
-    }
+    let mut stream = MessageStream::open(file, |t| t.starts_with(prefix.as_str()))?;
+    let Start {
+        request: mut creq,
+        reply: crep,
+        next,
+    } = read_configure(&mut stream, role)?;
+    check_run_metadata(file, stream.metadata_named(recordings::RUN_METADATA))?;
     let recorded_model = creq.model.clone();
     if let Some(m) = &opts.model {
         creq.model = m.clone();
@@ -248,15 +286,7 @@ pub fn node_replay(file: &Path, opts: &NodeReplayOptions) -> Result<NodeReplayRe
     let mut node = cs.node(&run_id, role);
     let cmd = launch::node_command(role, opts.command.as_deref(), opts.node_program.as_deref())?;
     node.child = Some(launch::spawn(role, &cmd, &run_id, &listen)?);
-    let result = drive(
-        &mut node,
-        &run_id,
-        creq,
-        &crep,
-        (&trim_requests[..trims], &trim_replies[..trims]),
-        (&requests[..steps], &replies[..steps]),
-        opts,
-    );
+    let result = drive(&mut node, &run_id, (creq, &crep), next, &mut stream, opts);
     let _ = node.call::<v1::Ack>(
         Verb::Terminate,
         &v1::TerminateRequest {
@@ -267,15 +297,27 @@ pub fn node_replay(file: &Path, opts: &NodeReplayOptions) -> Result<NodeReplayRe
     );
     node.reap(Duration::from_secs(2));
     let _ = cs.session.close().wait();
-    let (comparer, replayed_model, wall) = result?;
-    let channels: Vec<ChannelDiff> = comparer
+    let Driven {
+        cmp,
+        model: replayed_model,
+        steps,
+        wall_s,
+    } = result?;
+    if let Some(t) = stream.truncated() {
+        eprintln!(
+            "slipstream: {} is cut short ({}); replayed the {steps} complete steps",
+            file.display(),
+            t.reason
+        );
+    }
+    let channels: Vec<ChannelDiff> = cmp
         .order
         .iter()
-        .filter_map(|c| comparer.channels.get(c).cloned())
+        .filter_map(|c| cmp.channels.get(c).cloned())
         .collect();
     let differing_values = channels.iter().map(|c| c.differing).sum();
     let passed = !channels.iter().any(|c| c.exceeded);
-    let original_wall_s = rec
+    let original_wall_s = stream
         .metadata_named(recordings::RUN_SUMMARY_METADATA)
         .and_then(|m| m.get("stepping_wall_s"))
         .and_then(|v| v.parse().ok());
@@ -284,26 +326,37 @@ pub fn node_replay(file: &Path, opts: &NodeReplayOptions) -> Result<NodeReplayRe
         role: role.into(),
         recorded_model,
         replayed_model,
-        steps: steps as u64,
+        steps,
         differing_values,
         rtol: opts.rtol,
         atol: opts.atol,
         passed,
         channels,
-        replay_wall_s: wall,
+        replay_wall_s: wall_s,
         original_wall_s,
     })
 }
 
+/// What [`drive`] leaves: the comparison, the replayed model, the steps replayed and their
+/// wall time.
+struct Driven {
+    cmp: Comparer,
+    model: String,
+    steps: u64,
+    wall_s: f64,
+}
+
+/// A step sent to the replayed node: its number, time, recorded reply and the request.
+type InFlight = (u64, f64, v1::StepReply, runtime::remote::Pending);
+
 fn drive(
     node: &mut RemoteNode,
     run_id: &str,
-    mut creq: v1::ConfigureRequest,
-    crep: &v1::ConfigureReply,
-    (trim_requests, trim_replies): (&[v1::StepRequest], &[v1::StepReply]),
-    (requests, replies): (&[v1::StepRequest], &[v1::StepReply]),
+    (mut creq, crep): (v1::ConfigureRequest, &v1::ConfigureReply),
+    first: Option<RecordedMessage>,
+    stream: &mut MessageStream,
     opts: &NodeReplayOptions,
-) -> Result<(Comparer, String, f64)> {
+) -> Result<Driven> {
     let role = opts.role.clone();
     node.wait_alive(Duration::from_secs(30))?;
     let timeout = opts.step_timeout.unwrap_or(Duration::from_secs(60));
@@ -349,69 +402,107 @@ fn drive(
         &exchange_columns(reply.outputs.as_ref()),
     )?;
     let started = Instant::now();
-    // The trim iterations before step 0 set the state step 0 starts from (compared as step −1,
-    // like the configure reply).
-    for (req, recorded) in trim_requests.iter().zip(trim_replies) {
-        let mut req = req.clone();
-        req.run_id = run_id.into();
-        let got: v1::StepReply = node
-            .call(Verb::Trim, &req, timeout)
-            .with_context(|| format!("replaying trim iteration {}", req.step))?;
-        if status(got.status) != v1::Status::Ok {
-            bail!(
-                "the replayed {role} node failed at trim iteration {}: {}",
-                req.step,
-                got.message
-            );
-        }
-        cmp.compare(
-            -1,
-            &exchange_columns(recorded.outputs.as_ref()),
-            &exchange_columns(got.outputs.as_ref()),
-        )?;
-    }
+    // Requests and replies are paired in recorded order: a request without its reply (a run
+    // cut short) is not replayed.
+    let (mut trim_req, mut trim_rep) = (VecDeque::new(), VecDeque::new());
+    let (mut step_req, mut step_rep) = (VecDeque::new(), VecDeque::new());
     // The recorded inputs do not depend on the replayed outputs, so several steps can be
     // in flight at once: the node answers its queries in order.
     const IN_FLIGHT: usize = 8;
-    let mut in_flight = std::collections::VecDeque::new();
-    let mut finish = |node: &mut RemoteNode,
-                      (k, t, recorded, p): (u64, f64, &v1::StepReply, runtime::remote::Pending)|
-     -> Result<()> {
-        let got: v1::StepReply = node
-            .wait(p)
-            .with_context(|| format!("replaying step {k} (t = {t} s)"))?;
-        if status(got.status) != v1::Status::Ok {
-            bail!(
-                "the replayed {role} node failed at step {k}: {}",
-                got.message
-            );
+    let mut in_flight: VecDeque<InFlight> = VecDeque::new();
+    let mut steps = 0u64;
+    let mut index = 0usize;
+    let mut first = first;
+    while let Some(m) = match first.take() {
+        Some(m) => Some(m),
+        None => stream.next_message()?,
+    } {
+        index += 1;
+        let topic = stream.topic(&m).to_string();
+        let path = stream.path();
+        match topic.strip_prefix(role.as_str()).unwrap_or("") {
+            "/trim/request" => {
+                trim_req.push_back(decode::<v1::StepRequest>(path, &topic, index, &m)?)
+            }
+            "/trim/reply" => trim_rep.push_back(decode::<v1::StepReply>(path, &topic, index, &m)?),
+            "/step/request" => {
+                step_req.push_back(decode::<v1::StepRequest>(path, &topic, index, &m)?)
+            }
+            "/step/reply" => step_rep.push_back(decode::<v1::StepReply>(path, &topic, index, &m)?),
+            _ => continue,
         }
-        cmp.compare(
-            k as i64,
-            &exchange_columns(recorded.outputs.as_ref()),
-            &exchange_columns(got.outputs.as_ref()),
-        )
-    };
-    for (req, recorded) in requests.iter().zip(replies) {
-        let mut req = req.clone();
-        req.run_id = run_id.into();
-        let p = node
-            .send(Verb::Step, &req, timeout)
-            .with_context(|| format!("replaying step {} (t = {} s)", req.step, req.t))?;
-        in_flight.push_back((req.step, req.t, recorded, p));
-        if in_flight.len() >= IN_FLIGHT {
-            let next = in_flight.pop_front().expect("non-empty");
-            finish(node, next)?;
+        // The trim iterations before step 0 set the state step 0 starts from (compared as
+        // step −1, like the configure reply).
+        while !trim_req.is_empty() && !trim_rep.is_empty() {
+            let (mut req, recorded): (v1::StepRequest, v1::StepReply) =
+                (trim_req.pop_front().unwrap(), trim_rep.pop_front().unwrap());
+            req.run_id = run_id.into();
+            let got: v1::StepReply = node
+                .call(Verb::Trim, &req, timeout)
+                .with_context(|| format!("replaying trim iteration {}", req.step))?;
+            if status(got.status) != v1::Status::Ok {
+                bail!(
+                    "the replayed {role} node failed at trim iteration {}: {}",
+                    req.step,
+                    got.message
+                );
+            }
+            cmp.compare(
+                -1,
+                &exchange_columns(recorded.outputs.as_ref()),
+                &exchange_columns(got.outputs.as_ref()),
+            )?;
+        }
+        while !step_req.is_empty() && !step_rep.is_empty() {
+            let (mut req, recorded): (v1::StepRequest, v1::StepReply) =
+                (step_req.pop_front().unwrap(), step_rep.pop_front().unwrap());
+            req.run_id = run_id.into();
+            let p = node
+                .send(Verb::Step, &req, timeout)
+                .with_context(|| format!("replaying step {} (t = {} s)", req.step, req.t))?;
+            in_flight.push_back((req.step, req.t, recorded, p));
+            steps += 1;
+            if in_flight.len() >= IN_FLIGHT {
+                finish_step(node, &mut cmp, &role, in_flight.pop_front().unwrap())?;
+            }
         }
     }
     while let Some(next) = in_flight.pop_front() {
-        finish(node, next)?;
+        finish_step(node, &mut cmp, &role, next)?;
     }
     let model = reply
         .description
         .map(|d| d.model)
         .unwrap_or_else(|| creq.model.clone());
-    Ok((cmp, model, started.elapsed().as_secs_f64()))
+    Ok(Driven {
+        cmp,
+        model,
+        steps,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Wait for a replayed step's reply and compare it with the recorded one.
+fn finish_step(
+    node: &mut RemoteNode,
+    cmp: &mut Comparer,
+    role: &str,
+    (k, t, recorded, p): InFlight,
+) -> Result<()> {
+    let got: v1::StepReply = node
+        .wait(p)
+        .with_context(|| format!("replaying step {k} (t = {t} s)"))?;
+    if status(got.status) != v1::Status::Ok {
+        bail!(
+            "the replayed {role} node failed at step {k}: {}",
+            got.message
+        );
+    }
+    cmp.compare(
+        k as i64,
+        &exchange_columns(recorded.outputs.as_ref()),
+        &exchange_columns(got.outputs.as_ref()),
+    )
 }
 
 /// The replayed node must read and write the recorded variables with the recorded mesh sizes.

@@ -15,7 +15,7 @@ pub mod reader;
 pub mod sysid;
 pub mod writer;
 
-pub use reader::{ReadError, Recording};
+pub use reader::{MessageStream, ReadError, Recording};
 pub use writer::{Recorder, WriteError};
 
 /// Name of the metadata record that describes the run.

@@ -76,109 +76,12 @@ impl Recording {
     /// the file. A full X-HALE recording is 10–12 GB, more than half of this machine's memory
     /// once read whole, and its beam histories are a few MB of it.
     pub fn open_topics(path: &Path, keep: impl Fn(&str) -> bool) -> Result<Recording, ReadError> {
-        use mcap::records::Record;
-        use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
-        use std::io::Read;
-        let io = |source| ReadError::Io {
-            path: path.into(),
-            source,
-        };
-        let mut file = std::fs::File::open(path).map_err(io)?;
-        let file_size = file.metadata().map_err(io)?.len();
-        let mut magic = [0u8; 8];
-        let got = file.read(&mut magic).map_err(io)?;
-        if got < magic.len() || magic[..] != *mcap::MAGIC {
-            return Err(ReadError::NotMcap {
-                path: path.into(),
-                detail: "it does not start with the MCAP magic".into(),
-            });
+        let mut stream = MessageStream::open(path, keep)?;
+        let mut messages = Vec::new();
+        while let Some(m) = stream.next_message()? {
+            messages.push(m);
         }
-        let mut rec = Recording {
-            path: path.into(),
-            file_size,
-            channels: BTreeMap::new(),
-            messages: Vec::new(),
-            metadata: Vec::new(),
-            attachments: Vec::new(),
-            truncated: None,
-        };
-        let mut schema_names: BTreeMap<u16, String> = BTreeMap::new();
-        let mut kept: BTreeMap<u16, bool> = BTreeMap::new();
-        let mut saw_footer = false;
-        let mut reader = LinearReader::new_with_options(
-            LinearReaderOptions::default()
-                .with_skip_start_magic(true)
-                .with_skip_end_magic(true),
-        );
-        let mut failure: Option<String> = None;
-        while let Some(event) = reader.next_event() {
-            let (opcode, data) = match event {
-                Ok(LinearReadEvent::ReadRequest(need)) => {
-                    let n = file.read(reader.insert(need)).map_err(io)?;
-                    reader.notify_read(n);
-                    continue;
-                }
-                Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
-                Err(e) => {
-                    failure = Some(e.to_string());
-                    break;
-                }
-            };
-            // Messages of topics not kept are skipped before parsing.
-            if opcode == mcap::records::op::MESSAGE && data.len() >= 2 {
-                let channel = u16::from_le_bytes([data[0], data[1]]);
-                if !kept.get(&channel).copied().unwrap_or(true) {
-                    continue;
-                }
-            }
-            let record = match mcap::parse_record(opcode, data) {
-                Ok(r) => r,
-                Err(e) => {
-                    failure = Some(e.to_string());
-                    break;
-                }
-            };
-            match record {
-                Record::Schema { header, .. } => {
-                    schema_names.insert(header.id, header.name);
-                }
-                Record::Channel(c) => {
-                    let schema = schema_names.get(&c.schema_id).cloned().unwrap_or_default();
-                    kept.insert(c.id, keep(&c.topic));
-                    rec.channels.insert(
-                        c.id,
-                        ChannelInfo {
-                            topic: c.topic,
-                            schema,
-                        },
-                    );
-                }
-                Record::Message { header, data } => rec.messages.push(RecordedMessage {
-                    channel: header.channel_id,
-                    log_time: header.log_time,
-                    data: data.into_owned(),
-                }),
-                Record::Metadata(m) => rec.metadata.push((m.name, m.metadata)),
-                Record::Attachment { header, data, .. } => {
-                    rec.attachments
-                        .push((header.name, header.media_type, data.into_owned()))
-                }
-                Record::Footer(_) => saw_footer = true,
-                _ => {}
-            }
-        }
-        let reason = failure.or_else(|| {
-            (!saw_footer)
-                .then(|| "the file ends before its footer (the writer did not finish)".to_string())
-        });
-        if let Some(reason) = reason {
-            rec.truncated = Some(Truncation {
-                messages_read: rec.messages.len(),
-                last_log_time: rec.messages.last().map(|m| m.log_time),
-                reason,
-            });
-        }
-        Ok(rec)
+        Ok(stream.into_recording(messages))
     }
 
     /// Topic of a message.
@@ -223,6 +126,207 @@ impl Recording {
             .iter()
             .find(|(n, _)| n == name)
             .map(|(_, m)| m)
+    }
+}
+
+/// A recording read message by message, without holding it: the kept topics' messages in
+/// recorded order, with the channels, metadata and attachments met so far. A node replay
+/// drives the node from it, so a 12 GB recording needs no more memory than a few steps.
+pub struct MessageStream<'k> {
+    path: PathBuf,
+    file: std::fs::File,
+    file_size: u64,
+    reader: mcap::sans_io::linear_reader::LinearReader,
+    keep: Box<dyn Fn(&str) -> bool + 'k>,
+    schema_names: BTreeMap<u16, String>,
+    kept: BTreeMap<u16, bool>,
+    /// Every channel met so far.
+    pub channels: BTreeMap<u16, ChannelInfo>,
+    /// Every metadata record met so far (the run's description comes before the first step,
+    /// the run's summary at the end).
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    pub attachments: Vec<(String, String, Vec<u8>)>,
+    saw_footer: bool,
+    failure: Option<String>,
+    done: bool,
+    messages_read: usize,
+    last_log_time: Option<u64>,
+}
+
+impl<'k> MessageStream<'k> {
+    /// Open `path` for reading the messages of the topics `keep` accepts.
+    pub fn open(path: &Path, keep: impl Fn(&str) -> bool + 'k) -> Result<Self, ReadError> {
+        use mcap::sans_io::linear_reader::{LinearReader, LinearReaderOptions};
+        use std::io::Read;
+        let io = |source| ReadError::Io {
+            path: path.into(),
+            source,
+        };
+        let mut file = std::fs::File::open(path).map_err(io)?;
+        let file_size = file.metadata().map_err(io)?.len();
+        let mut magic = [0u8; 8];
+        let got = file.read(&mut magic).map_err(io)?;
+        if got < magic.len() || magic[..] != *mcap::MAGIC {
+            return Err(ReadError::NotMcap {
+                path: path.into(),
+                detail: "it does not start with the MCAP magic".into(),
+            });
+        }
+        Ok(MessageStream {
+            path: path.into(),
+            file,
+            file_size,
+            reader: LinearReader::new_with_options(
+                LinearReaderOptions::default()
+                    .with_skip_start_magic(true)
+                    .with_skip_end_magic(true),
+            ),
+            keep: Box::new(keep),
+            schema_names: BTreeMap::new(),
+            kept: BTreeMap::new(),
+            channels: BTreeMap::new(),
+            metadata: Vec::new(),
+            attachments: Vec::new(),
+            saw_footer: false,
+            failure: None,
+            done: false,
+            messages_read: 0,
+            last_log_time: None,
+        })
+    }
+
+    /// The next kept message; `None` at the end of the file or where it is damaged (then
+    /// [`Self::truncated`] says where and why).
+    pub fn next_message(&mut self) -> Result<Option<RecordedMessage>, ReadError> {
+        use mcap::records::Record;
+        use mcap::sans_io::linear_reader::LinearReadEvent;
+        use std::io::Read;
+        while !self.done {
+            let Some(event) = self.reader.next_event() else {
+                self.done = true;
+                break;
+            };
+            let (opcode, data) = match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let n = self.file.read(self.reader.insert(need)).map_err(|source| {
+                        ReadError::Io {
+                            path: self.path.clone(),
+                            source,
+                        }
+                    })?;
+                    self.reader.notify_read(n);
+                    continue;
+                }
+                Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
+                Err(e) => {
+                    self.failure = Some(e.to_string());
+                    self.done = true;
+                    break;
+                }
+            };
+            // Messages of topics not kept are skipped before parsing.
+            if opcode == mcap::records::op::MESSAGE && data.len() >= 2 {
+                let channel = u16::from_le_bytes([data[0], data[1]]);
+                if !self.kept.get(&channel).copied().unwrap_or(true) {
+                    continue;
+                }
+            }
+            let record = match mcap::parse_record(opcode, data) {
+                Ok(r) => r,
+                Err(e) => {
+                    self.failure = Some(e.to_string());
+                    self.done = true;
+                    break;
+                }
+            };
+            match record {
+                Record::Schema { header, .. } => {
+                    self.schema_names.insert(header.id, header.name);
+                }
+                Record::Channel(c) => {
+                    let schema = self
+                        .schema_names
+                        .get(&c.schema_id)
+                        .cloned()
+                        .unwrap_or_default();
+                    self.kept.insert(c.id, (self.keep)(&c.topic));
+                    self.channels.insert(
+                        c.id,
+                        ChannelInfo {
+                            topic: c.topic,
+                            schema,
+                        },
+                    );
+                }
+                Record::Message { header, data } => {
+                    self.messages_read += 1;
+                    self.last_log_time = Some(header.log_time);
+                    return Ok(Some(RecordedMessage {
+                        channel: header.channel_id,
+                        log_time: header.log_time,
+                        data: data.into_owned(),
+                    }));
+                }
+                Record::Metadata(m) => self.metadata.push((m.name, m.metadata)),
+                Record::Attachment { header, data, .. } => {
+                    self.attachments
+                        .push((header.name, header.media_type, data.into_owned()))
+                }
+                Record::Footer(_) => self.saw_footer = true,
+                _ => {}
+            }
+        }
+        Ok(None)
+    }
+
+    /// Topic of a message's channel.
+    pub fn topic(&self, m: &RecordedMessage) -> &str {
+        self.channels
+            .get(&m.channel)
+            .map(|c| c.topic.as_str())
+            .unwrap_or("")
+    }
+
+    /// The metadata record called `name`, if met so far.
+    pub fn metadata_named(&self, name: &str) -> Option<&BTreeMap<String, String>> {
+        self.metadata
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, m)| m)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Once the stream has ended: `Some` when the file ends before its footer or is damaged.
+    pub fn truncated(&self) -> Option<Truncation> {
+        if !self.done {
+            return None;
+        }
+        let reason = self.failure.clone().or_else(|| {
+            (!self.saw_footer)
+                .then(|| "the file ends before its footer (the writer did not finish)".to_string())
+        })?;
+        Some(Truncation {
+            messages_read: self.messages_read,
+            last_log_time: self.last_log_time,
+            reason,
+        })
+    }
+
+    /// The stream's channels, metadata and attachments with `messages` as a [`Recording`].
+    pub fn into_recording(self, messages: Vec<RecordedMessage>) -> Recording {
+        let truncated = self.truncated();
+        Recording {
+            path: self.path,
+            file_size: self.file_size,
+            channels: self.channels,
+            messages,
+            metadata: self.metadata,
+            attachments: self.attachments,
+            truncated,
+        }
     }
 }
 
