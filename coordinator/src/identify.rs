@@ -56,6 +56,12 @@ pub struct IdentifyArgs {
     /// (default: every node). CSV: column names (default: every non-input column).
     #[arg(long, value_delimiter = ',')]
     pub outputs: Option<Vec<String>>,
+    /// Decimate by this factor before identifying: the outputs low-passed (zero-phase 4th-order
+    /// Butterworth at 0.8 of the new Nyquist frequency), the inputs averaged over each new step,
+    /// 0.04 s of a 500 Hz record left out at each end. Keeps the rotors' harmonics (100–120 Hz
+    /// in the X-HALE runs) out of a model of the aeroelastic modes (below 10 Hz).
+    #[arg(long, default_value_t = 1)]
+    pub decimate: usize,
     /// Number of POD modes kept (POD about the window's first snapshot). Without --pod or --energy, a
     /// recording keeps 99 % of the energy and CSV outputs go to N4SID as they are.
     #[arg(long, conflicts_with = "energy")]
@@ -506,6 +512,9 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     } else {
         loaded.data.clone()
     };
+    let data = data
+        .decimate(args.decimate)
+        .with_context(|| format!("{p}: --decimate {}", args.decimate))?;
     let reference = match &args.reference {
         Some(r) => Some(load_reference(r, loaded.nodes, &data.output_names)?),
         None => None,

@@ -95,6 +95,9 @@ pub struct IdentifySettings {
     pub pod: usize,
     /// N4SID order.
     pub order: usize,
+    /// Decimation factor (`slipstream identify --decimate`; 1: none).
+    #[serde(default = "one")]
+    pub decimate: usize,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -796,6 +799,7 @@ fn identify(exe: &Path, o: &RunOutcome, s: &IdentifySettings) -> Result<()> {
         .args(["--start", &s.start.to_string()])
         .args(["--pod", &s.pod.to_string()])
         .args(["--order", &s.order.to_string()])
+        .args(["--decimate", &s.decimate.to_string()])
         .arg("--json")
         .arg(o.identify_json())
         .output()

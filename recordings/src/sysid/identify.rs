@@ -710,4 +710,72 @@ mod tests {
             }
         }
     }
+
+    /// The X-HALE records' situation: the structure sampled at 1 kHz (paper's runs: 500–590 Hz),
+    /// modes at 0.9–6 Hz, and on every output a sustained rotor harmonic at 117 Hz (the 7000 RPM
+    /// run's 1P; 2 % of the channel's largest step response, with a 10 % beat).
+    /// Undecimated, order 12 spends pole pairs on it and misses modes 3–5 by up to 3 % in f and
+    /// 0.004 in ζ.
+    /// Decimated by 10 (0.8 × 50 Hz cut-off) the five modes come back: frequencies within 0.1 %,
+    /// ζ within 0.001 of 0.02, MAC > 0.9999 (sysid.md §3 for the system; tighter than the
+    /// noisy-data thresholds of `shear_frame_five_pod_modes`, the harmonic's residual after the
+    /// filter being 1/(1 + (117/40)⁸) ≈ 2e-4 of it). The fits are printed, not checked: the
+    /// spare states of noise-free data come out unstable and the simulated model diverges.
+    #[test]
+    fn decimation_removes_a_rotor_harmonic() {
+        // ref: shared/reference/sysid.md §3 (system); paper §4.2 (excitation)
+        let sf = ShearFrame::default();
+        let truth = sf.modes().unwrap();
+        let dt = 0.001;
+        let data = sf
+            .step_response(6000, dt, 1.5, &[(0, 5.0), (2, 1.0), (4, 1.0)])
+            .unwrap()
+            .window(Some(1.4), None)
+            .unwrap();
+        let w = 2.0 * std::f64::consts::PI * 117.0;
+        // Order 12 for 5 modes (at 18 the decimated modes come out to 1e-5, and undecimated
+        // too: the spare pairs take the harmonic).
+        let mut opts = shear_opts(PodRank::Modes(5), 12);
+        opts.pod.as_mut().unwrap().reference = PodReference::First;
+        opts.n4sid.horizon = None;
+        let mut data = data;
+        for j in 0..data.n_outputs() {
+            let range = data.outputs.iter().map(|y| y[j].abs()).fold(0.0, f64::max);
+            for (k, y) in data.outputs.iter_mut().enumerate() {
+                let t = k as f64 * dt;
+                let beat = 1.0 + 0.1 * (2.0 * std::f64::consts::PI * 0.7 * t).sin();
+                y[j] += 0.02 * range * beat * (w * t + j as f64).sin();
+            }
+        }
+        let raw = identify(&data, &opts, Some(&truth)).unwrap();
+        for m in &raw.modes {
+            println!(
+                "undecimated: f = {:.4} Hz, zeta = {:+.4}",
+                m.frequency_hz, m.damping_ratio
+            );
+        }
+        let id = identify(&data.decimate(10).unwrap(), &opts, Some(&truth)).unwrap();
+        assert_eq!(id.modes.len(), 5, "{:?}", id.poles);
+        for (q, m) in id.modes.iter().enumerate() {
+            let df = (m.frequency_hz - truth.frequencies_hz[q]) / truth.frequencies_hz[q];
+            println!(
+                "decimated: mode {}: f = {:.5} Hz ({:+.4} %), zeta = {:.5}, MAC = {:.6}",
+                q + 1,
+                m.frequency_hz,
+                100.0 * df,
+                m.damping_ratio,
+                m.mac.unwrap()
+            );
+            assert!(df.abs() < 1e-3, "mode {q}: f = {}", m.frequency_hz);
+            assert!(
+                (m.damping_ratio - 0.02).abs() < 1e-3,
+                "mode {q}: zeta = {}",
+                m.damping_ratio
+            );
+            assert!(m.mac.unwrap() > 0.9999, "mode {q}: MAC {:?}", m.mac);
+        }
+        for fit in &id.fits {
+            println!("decimated {}: NRMSE {:.5}", fit.name, fit.nrmse);
+        }
+    }
 }

@@ -9,6 +9,7 @@
 
 pub mod csv;
 mod data;
+pub mod decimate;
 pub mod discretise;
 mod error;
 mod identify;
