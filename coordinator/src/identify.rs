@@ -59,7 +59,9 @@ pub struct IdentifyArgs {
     /// Decimate by this factor before identifying: the outputs low-passed (zero-phase 4th-order
     /// Butterworth at 0.8 of the new Nyquist frequency), the inputs averaged over each new step,
     /// 0.04 s of a 500 Hz record left out at each end. Keeps the rotors' harmonics (100–120 Hz
-    /// in the X-HALE runs) out of a model of the aeroelastic modes (below 10 Hz).
+    /// in the X-HALE runs) out of a model of the aeroelastic modes (below 10 Hz). A decimated
+    /// record has fewer samples: lower the order with it (the full X-HALE runs by 10 at order 8
+    /// fit 87–96 % on the first POD coefficient; at order 18 their spare poles diverge).
     #[arg(long, default_value_t = 1)]
     pub decimate: usize,
     /// Number of POD modes kept (POD about the window's first snapshot). Without --pod or --energy, a

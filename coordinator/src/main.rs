@@ -237,6 +237,7 @@ fn real_main() -> Result<()> {
                     atol: a.atol,
                     node_program: None,
                     step_timeout: None,
+                    progress: true,
                 };
                 let report = replay::node_replay(&a.file, &opts)?;
                 if a.json {

@@ -59,6 +59,8 @@ pub struct NodeReplayOptions {
     /// Program that plays the role when no command is given (default: this executable).
     pub node_program: Option<PathBuf>,
     pub step_timeout: Option<Duration>,
+    /// Show a progress bar on a terminal.
+    pub progress: bool,
 }
 
 /// Differences on one channel (a numeric field of the outputs).
@@ -412,6 +414,24 @@ fn drive(
     let mut in_flight: VecDeque<InFlight> = VecDeque::new();
     let mut steps = 0u64;
     let mut index = 0usize;
+    let recorded_steps = stream
+        .metadata_named(recordings::RUN_METADATA)
+        .and_then(|m| m.get("steps"))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    let bar = if opts.progress {
+        indicatif::ProgressBar::new(recorded_steps)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} replaying {msg} [{bar:40}] step {pos}/{len} ({per_sec}, eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_message(role.clone());
     let mut first = first;
     while let Some(m) = match first.take() {
         Some(m) => Some(m),
@@ -464,12 +484,15 @@ fn drive(
             steps += 1;
             if in_flight.len() >= IN_FLIGHT {
                 finish_step(node, &mut cmp, &role, in_flight.pop_front().unwrap())?;
+                bar.inc(1);
             }
         }
     }
     while let Some(next) = in_flight.pop_front() {
         finish_step(node, &mut cmp, &role, next)?;
+        bar.inc(1);
     }
+    bar.finish_and_clear();
     let model = reply
         .description
         .map(|d| d.model)
