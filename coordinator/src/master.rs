@@ -699,19 +699,7 @@ impl Run<'_> {
     /// Take every step from t0 to t_end.
     fn step_all(&mut self, progress: bool) -> Result<()> {
         let steps = self.case.steps();
-        let bar = if progress {
-            indicatif::ProgressBar::new(steps)
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} {msg} [{bar:40}] step {pos}/{len} ({per_sec}, eta {eta})",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-        );
-        bar.set_message(self.case.case.run.name.clone());
+        let bar = crate::step_bar(steps, self.case.case.run.name.clone(), progress);
         let every = self.case.case.run.checkpoint_every;
         bar.set_position(self.first_step);
         for k in self.first_step..steps {

@@ -419,19 +419,7 @@ fn drive(
         .and_then(|m| m.get("steps"))
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(recorded_steps)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{spinner} replaying {msg} [{bar:40}] step {pos}/{len} ({per_sec}, eta {eta})",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    bar.set_message(role.clone());
+    let bar = crate::step_bar(recorded_steps, format!("replaying {role}"), opts.progress);
     let mut first = first;
     while let Some(m) = match first.take() {
         Some(m) => Some(m),
