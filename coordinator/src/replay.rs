@@ -629,8 +629,16 @@ pub struct BusReplaySummary {
 }
 
 /// Republish the recorded messages on Zenoh under `slipstream/<replay run>/<topic>`.
+///
+/// The recording is streamed: a first pass without the messages finds its channels, metadata
+/// and where a cut file stops; each pass of the replay then reads the messages as it
+/// publishes them.
 pub fn bus_replay(file: &Path, opts: &BusReplayOptions) -> Result<BusReplaySummary> {
-    let rec = Recording::open(file)?;
+    let rec = {
+        let mut head = MessageStream::open(file, |_| false)?;
+        while head.next_message()?.is_some() {}
+        head.into_recording(Vec::new())
+    };
     check_protocol(&rec)?;
     if !(opts.rate >= 0.0 && opts.rate.is_finite()) {
         bail!(
@@ -676,9 +684,7 @@ pub fn bus_replay(file: &Path, opts: &BusReplayOptions) -> Result<BusReplaySumma
     );
     if let Some(t) = &rec.truncated {
         eprintln!(
-            "slipstream: the recording is cut short: replaying its {} complete messages (up to t = {} s); then: {}",
-            t.messages_read,
-            t.last_log_time.map_or(0.0, |l| l as f64 * 1e-9),
+            "slipstream: the recording is cut short: replaying its complete messages; then: {}",
             t.reason
         );
     }
@@ -710,7 +716,9 @@ pub fn bus_replay(file: &Path, opts: &BusReplayOptions) -> Result<BusReplaySumma
         let pass_start = Instant::now();
         let mut t_first: Option<f64> = None;
         let mut last_time: Option<u64> = None;
-        for m in &rec.messages {
+        let mut stream =
+            MessageStream::open(file, |t| filter.as_ref().is_none_or(|f| f.is_match(t)))?;
+        while let Some(m) = stream.next_message()? {
             let Some(p) = publishers.get(&m.channel) else {
                 continue;
             };
@@ -733,11 +741,11 @@ pub fn bus_replay(file: &Path, opts: &BusReplayOptions) -> Result<BusReplaySumma
                 }
             }
             last_time = Some(m.log_time);
-            p.put(m.data.clone())
+            bytes += m.data.len() as u64;
+            p.put(m.data)
                 .wait()
                 .map_err(|e| anyhow!("publishing: {e}"))?;
             messages += 1;
-            bytes += m.data.len() as u64;
         }
         if !opts.looping || messages == 0 {
             break;
