@@ -122,7 +122,10 @@ pub fn resume(opts: &RunOptions) -> Result<(LoadedCase, RunSummary)> {
         .resume
         .as_ref()
         .ok_or_else(|| anyhow!("resume without a recording"))?;
-    let rec = recordings::Recording::open(&r.recording)?;
+    // The checkpoints only (and the channels, metadata and attachments); the coupling data of
+    // the step before the checkpoint are read in a second pass ([`resume_point`]): a full
+    // X-HALE recording is 10–12 GB.
+    let rec = recordings::Recording::open_topics(&r.recording, |t| t.ends_with("/save/reply"))?;
     crate::replay::check_protocol(&rec)?;
     let meta = rec
         .metadata_named(recordings::RUN_METADATA)
@@ -213,21 +216,32 @@ fn resume_point(
         })?;
     let mut coupling = Coupling::default();
     if step > 0 {
+        // The last reply of each role to step − 1 (a step's coupling iterations are replies
+        // to the same step), read as a stream.
+        let topics: BTreeMap<String, &str> = roles
+            .iter()
+            .map(|role| (keys::topic(role, Verb::Step, Direction::Reply), *role))
+            .collect();
+        let mut stream = recordings::MessageStream::open(&rec.path, |t| topics.contains_key(t))?;
+        let mut last: BTreeMap<&str, v1::StepReply> = BTreeMap::new();
+        while let Some(m) = stream.next_message()? {
+            let Some(&role) = topics.get(stream.topic(&m)) else {
+                continue;
+            };
+            let reply = <v1::StepReply as prost::Message>::decode(m.data.as_slice())
+                .with_context(|| format!("{}: a {role} step reply", rec.path.display()))?;
+            if reply.step == step - 1 {
+                last.insert(role, reply);
+            }
+        }
         for role in &roles {
-            let replies =
-                rec.decode_all::<v1::StepReply>(&keys::topic(role, Verb::Step, Direction::Reply))?;
-            let out = replies
-                .into_iter()
-                .map(|(_, r)| r)
-                .rfind(|r| r.step == step - 1)
-                .and_then(|r| r.outputs)
-                .ok_or_else(|| {
-                    anyhow!(
-                        "{} lacks the {role} reply of step {}",
-                        rec.path.display(),
-                        step - 1
-                    )
-                })?;
+            let out = last.remove(*role).and_then(|r| r.outputs).ok_or_else(|| {
+                anyhow!(
+                    "{} lacks the {role} reply of step {}",
+                    rec.path.display(),
+                    step - 1
+                )
+            })?;
             match *role {
                 "structure" => coupling.beam = out.beam_state,
                 "aero" => coupling.aero = out,
