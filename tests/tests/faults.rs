@@ -389,13 +389,14 @@ fn assert_exited(pids: &[u32]) {
     }
 }
 
-/// The recording's disk fills up mid-run (a 1 MiB tmpfs): the coordinator names the file and
-/// the cause, exits non-zero, ends its nodes, and what reached the disk reads back: the
-/// structure's steps in order without gaps up to where the writing stopped.
+/// The recording's disk fills up mid-run (a 256 KiB tmpfs, full within seconds even on a loaded
+/// machine; with 1 MiB the 60 s bound failed beside a full X-HALE replay): the coordinator names
+/// the file and the cause, exits non-zero, ends its nodes, and what reached the disk reads back:
+/// the structure's steps in order without gaps up to where the writing stopped.
 #[test]
 fn a_full_disk_is_named_and_the_recording_reads_back_to_its_last_chunk() {
     let s = Scratch::new("disk-full");
-    let disk = Tmpfs::mount(s.path("tiny"), "1M");
+    let disk = Tmpfs::mount(s.path("tiny"), "256k");
     let out_file = disk.0.join("o.mcap");
     // 10⁴ steps of 17 beam nodes: several MB of recording, more than the disk holds.
     let case = case_with(&s, "c.toml", |c| c.replace("t_end = 0.5", "t_end = 100.0"));
