@@ -193,12 +193,15 @@ fn decode<M: prost::Message + Default>(
     index: usize,
     m: &RecordedMessage,
 ) -> Result<M> {
-    M::decode(m.data.as_slice()).with_context(|| {
-        format!(
-            "{}: message {index} on {topic} does not decode as {}",
-            path.display(),
-            std::any::type_name::<M>()
-        )
+    M::decode(m.data.as_slice()).map_err(|e| {
+        recordings::ReadError::Decode {
+            path: path.into(),
+            index,
+            topic: topic.into(),
+            schema: std::any::type_name::<M>().into(),
+            detail: e.to_string(),
+        }
+        .into()
     })
 }
 
@@ -355,7 +358,7 @@ fn drive(
     node: &mut RemoteNode,
     run_id: &str,
     (mut creq, crep): (v1::ConfigureRequest, &v1::ConfigureReply),
-    first: Option<RecordedMessage>,
+    mut first: Option<RecordedMessage>,
     stream: &mut MessageStream,
     opts: &NodeReplayOptions,
 ) -> Result<Driven> {
@@ -420,7 +423,6 @@ fn drive(
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
     let bar = crate::step_bar(recorded_steps, format!("replaying {role}"), opts.progress);
-    let mut first = first;
     while let Some(m) = match first.take() {
         Some(m) => Some(m),
         None => stream.next_message()?,
