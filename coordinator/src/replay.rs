@@ -216,11 +216,11 @@ struct Start {
 
 fn read_configure(stream: &mut MessageStream, role: &str) -> Result<Start> {
     let (mut req, mut rep) = (None, None);
-    let mut index = 0;
     while req.is_none() || rep.is_none() {
         let Some(m) = stream.next_message()? else {
             break;
         };
+        let index = stream.messages_read() - 1;
         let topic = stream.topic(&m).to_string();
         match topic.strip_prefix(role).unwrap_or("") {
             "/configure/request" => req = Some(decode(stream.path(), &topic, index, &m)?),
@@ -231,7 +231,6 @@ fn read_configure(stream: &mut MessageStream, role: &str) -> Result<Start> {
             ),
             _ => {}
         }
-        index += 1;
     }
     let (Some(request), Some(reply)) = (req, rep) else {
         bail!(
@@ -416,18 +415,20 @@ fn drive(
     const IN_FLIGHT: usize = 8;
     let mut in_flight: VecDeque<InFlight> = VecDeque::new();
     let mut steps = 0u64;
-    let mut index = 0usize;
+    // `first` is the last message the stream returned.
+    let first_index = stream.messages_read().saturating_sub(1);
     let recorded_steps = stream
         .metadata_named(recordings::RUN_METADATA)
         .and_then(|m| m.get("steps"))
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
     let bar = crate::step_bar(recorded_steps, format!("replaying {role}"), opts.progress);
-    while let Some(m) = match first.take() {
-        Some(m) => Some(m),
-        None => stream.next_message()?,
+    while let Some((index, m)) = match first.take() {
+        Some(m) => Some((first_index, m)),
+        None => stream
+            .next_message()?
+            .map(|m| (stream.messages_read() - 1, m)),
     } {
-        index += 1;
         let topic = stream.topic(&m).to_string();
         let path = stream.path();
         match topic.strip_prefix(role.as_str()).unwrap_or("") {

@@ -299,6 +299,12 @@ impl<'k> MessageStream<'k> {
         &self.path
     }
 
+    /// How many kept messages the stream has returned: the last one returned is message
+    /// `messages_read() - 1` of the kept topics (the index [`ReadError::Decode`] names).
+    pub fn messages_read(&self) -> usize {
+        self.messages_read
+    }
+
     /// Once the stream has ended: `Some` when the file ends before its footer or is damaged.
     pub fn truncated(&self) -> Option<Truncation> {
         if !self.done {

@@ -273,6 +273,55 @@ fn a_recording_of_another_protocol_version_is_refused_naming_both() {
     }
 }
 
+/// A recorded step request that does not decode stops the node replay with the recordings'
+/// own error, naming the file, the topic and the message's index among the node's messages
+/// (counted from the file's start, as `Recording::decode_all` counts).
+#[test]
+fn node_replay_names_an_undecodable_message_by_topic_and_index() {
+    let s = Scratch::new("replay-garbled");
+    let rec_path = s.path("n.mcap");
+    run(&s.write("n.toml", NULL_CASE), &rec_path);
+    let rec = Recording::open(&rec_path).unwrap();
+    let topic = "structure/step/request";
+    // The third step request, garbled: a field key whose varint never ends.
+    let victim = rec
+        .messages
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| rec.topic(m) == topic)
+        .nth(2)
+        .map(|(i, _)| i)
+        .unwrap();
+    let expected_index = rec.messages[..victim]
+        .iter()
+        .filter(|m| rec.topic(m).starts_with("structure/"))
+        .count();
+    let bad = s.path("garbled.mcap");
+    let mut w = Recorder::create(&bad).unwrap();
+    w.metadata(
+        recordings::RUN_METADATA,
+        rec.metadata_named(recordings::RUN_METADATA)
+            .unwrap()
+            .clone(),
+    )
+    .unwrap();
+    for (i, m) in rec.messages.iter().enumerate() {
+        let ch = &rec.channels[&m.channel];
+        let data: &[u8] = if i == victim { &[0xff; 4] } else { &m.data };
+        w.write_encoded(&ch.topic, &ch.schema, m.log_time, data)
+            .unwrap();
+    }
+    w.finish().unwrap();
+    let o = slipstream(&["replay", bad.to_str().unwrap(), "--node", "structure"]);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{err}");
+    let want = format!(
+        "{}: message {expected_index} on {topic} does not decode",
+        bad.display()
+    );
+    assert!(err.contains(&want), "expected `{want}` in:\n{err}");
+}
+
 /// Bus replay: a subscriber sees every recorded message under the replay's prefix.
 #[test]
 fn bus_replay_republishes_every_selected_message() {
