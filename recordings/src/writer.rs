@@ -1,6 +1,14 @@
 //! Writing a run to MCAP: protobuf schemas embedded, one channel per topic,
 //! `log_time` = simulation time, zstd chunks flushed at least every 0.5 s of wall
 //! time while messages are written (and at every checkpoint and at the end).
+//!
+//! A chunk ends before the message that finds it older than that interval, not after: the
+//! message that comes late is a node's reply after its computation, and it then opens a
+//! chunk with the requests that forward it to the next node (the propellers' particles go on
+//! to the UVLM in the next step's aero request), which zstd stores as a reference to the
+//! first copy: 0.43 instead of 0.74 of the messages' bytes on 100 steps of the full X-HALE
+//! case (`u12.5-6000.aero-gyro`, 2026-12-22). zstd's default level matches within 2 MiB, so
+//! a repeat further than that from its first copy is stored twice.
 
 use prost::{Message, Name};
 use std::collections::{BTreeMap, HashMap};
@@ -110,11 +118,10 @@ impl Recorder {
         t: f64,
         data: &[u8],
     ) -> Result<(), WriteError> {
-        self.write_encoded(topic, &M::full_name(), sim_time_ns(t), data)?;
         if self.last_flush.elapsed() >= FLUSH_INTERVAL {
             self.flush()?;
         }
-        Ok(())
+        self.write_encoded(topic, &M::full_name(), sim_time_ns(t), data)
     }
 
     /// Record already-encoded bytes of the message type `schema` (a full protobuf name)
@@ -211,5 +218,59 @@ impl Drop for Recorder {
                 tracing::warn!("finishing {}: {e}", self.path.display());
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use schemas::v1;
+
+    /// Bytes no compressor shrinks (xorshift64).
+    fn noise(n: usize, mut x: u64) -> Vec<u8> {
+        (0..n)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x >> 56) as u8
+            })
+            .collect()
+    }
+
+    /// A message that comes after the flush interval opens the next chunk, so the request
+    /// that repeats it right after is stored as a reference: the file holds the two distinct
+    /// 1 MiB payloads once each (the old order, a chunk ended after the late message, stored
+    /// the repeat whole: 3 MiB).
+    #[test]
+    fn a_late_message_shares_its_chunk_with_its_repeat() {
+        let dir = std::env::temp_dir().join(format!("late-chunk-{}", std::process::id()));
+        let path = dir.join("r.mcap");
+        let mut w = Recorder::create(&path).unwrap();
+        let msg = |seed| v1::StateSnapshot {
+            step: 0,
+            data: noise(1 << 20, seed),
+            ..Default::default()
+        };
+        let (first, reply) = (msg(1), msg(2));
+        w.write("a/step/request", 0.0, &first).unwrap();
+        // The node computes for longer than the flush interval, then replies; the
+        // coordinator forwards the reply's payload to the next node at once.
+        std::thread::sleep(FLUSH_INTERVAL + Duration::from_millis(100));
+        w.write("a/step/reply", 0.0, &reply).unwrap();
+        w.write("b/step/request", 0.0, &reply).unwrap();
+        w.finish().unwrap();
+        let size = std::fs::metadata(&path).unwrap().len() as f64;
+        let rec = crate::Recording::open(&path).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(rec.messages.len(), 3);
+        assert_eq!(rec.messages[1].data, rec.messages[2].data);
+        // Two payloads of 1 MiB, their repeat within a few kB (zstd's match encoding), the
+        // summary a few kB more.
+        let mib = (1u64 << 20) as f64;
+        assert!(
+            size < 2.0 * mib + 64e3,
+            "{size} bytes (2 MiB + 64 kB allowed)"
+        );
     }
 }
