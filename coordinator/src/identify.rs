@@ -99,12 +99,20 @@ pub struct IdentifyArgs {
     #[arg(long)]
     pub feedthrough: bool,
     /// Poles with a damping ratio at or below this are rejected. The default −0.01 keeps the modes of
-    /// undamped structures (identified ζ scatter around 0 by round-off); 0 keeps decaying modes only.
+    /// undamped structures (identified ζ scatter around 0 by round-off); 0 keeps decaying modes only;
+    /// a flutter study needs the growing ones, e.g. −0.25. A growing pole (ζ < 0) counts only if
+    /// the models of orders n ± 2 have it too (within 2 % in frequency and 0.02 in ζ).
     #[arg(long, default_value_t = -0.01, allow_hyphen_values = true)]
     pub zeta_min: f64,
     /// Poles with a damping ratio at or above this are rejected.
     #[arg(long, default_value_t = 0.25)]
     pub zeta_max: f64,
+    /// Poles above this frequency (Hz) are rejected: the band of the modes of interest. With a
+    /// negative --zeta-min below −0.01 (a flutter study: growing modes kept) it keeps out the
+    /// spare poles a model puts in the noise or at a forced harmonic, e.g. the rotors' once per
+    /// revolution (default: no limit).
+    #[arg(long)]
+    pub max_frequency: Option<f64>,
 }
 
 fn parse_weighting(s: &str) -> std::result::Result<Weighting, String> {
@@ -553,6 +561,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             zeta_min: args.zeta_min,
             zeta_max: args.zeta_max,
             max_modes: None,
+            max_frequency_hz: args.max_frequency,
         },
     };
     let id = sysid::identify(&data, &opts, reference.as_ref()).with_context(|| p.clone())?;

@@ -216,9 +216,19 @@ pub fn root_locus(path: &Path, poles: &[Pole], modes: &[Mode]) -> Result<()> {
         ("unpaired (real)", RGBColor(120, 120, 120), |s| {
             s == PoleStatus::Unpaired
         }),
-        ("rejected by ζ limits", RGBColor(200, 40, 40), |s| {
-            matches!(s, PoleStatus::NonPositiveDamping | PoleStatus::OverDamped)
-        }),
+        (
+            "rejected by ζ or frequency limits",
+            RGBColor(200, 40, 40),
+            |s| {
+                matches!(
+                    s,
+                    PoleStatus::NonPositiveDamping
+                        | PoleStatus::OverDamped
+                        | PoleStatus::OutOfBand
+                        | PoleStatus::Unconfirmed
+                )
+            },
+        ),
     ];
     for (label, colour, keep) in groups {
         let pts: Vec<(f64, f64)> = poles

@@ -88,15 +88,24 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
     assert_eq!(decay_22.len(), 2, "{report}");
     assert!(decay_22.iter().all(|z| *z < 0.0), "{decay_22:?}");
     // The tip's mode line names the tip's frequency at 22 m/s, where the tip oscillates at
-    // about 4.3 Hz (extrema 0.234 s apart; the identification of this case finds 1.69 Hz, so it
-    // says "not identified"). The 18 m/s response is too damped for extrema.
+    // about 4.3 Hz (extrema 0.234 s apart), and the identified growing mode there: 4.19 Hz,
+    // ζ = −0.030 (rejected, and the line "not identified", while the study identified with the
+    // identify command's ζ > −0.01). The 18 m/s response is too damped for extrema.
     let tip_mode: Vec<&str> = report
         .lines()
         .filter(|l| l.contains(", tip's mode: "))
         .collect();
     assert_eq!(tip_mode.len(), 2, "{report}");
     assert!(
-        tip_mode.iter().all(|l| l.contains("22 m/s")),
+        tip_mode.iter().all(|l| l.contains("22 m/s: 4.19")),
+        "{tip_mode:?}"
+    );
+    let tip_zeta: Vec<f64> = tip_mode
+        .iter()
+        .filter_map(|l| l.split("ζ = ").nth(1)?.split(' ').next()?.parse().ok())
+        .collect();
+    assert!(
+        tip_zeta.len() == 2 && tip_zeta.iter().all(|z| *z < 0.0),
         "{tip_mode:?}"
     );
     // Every run's propeller node replays bit for bit (issue 8), said in the runs table.
@@ -124,6 +133,65 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
     // Run again: every run is kept, the report rewritten.
     let again = run_study();
     assert!(again.contains("0 runs to do, 4 kept"), "{again}");
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(
+        report.contains("of the poles with -0.25 < ζ < 0.25."),
+        "{report}"
+    );
+    // The identification changed (a band below 5 Hz) and applied to the kept runs without
+    // running them again: every mode of every run is then below 5 Hz, and the 22 m/s runs keep
+    // their growing 4.2 Hz mode.
+    let banded = workspace()
+        .join("tests/cases")
+        .join(format!("study-band-{}.toml", std::process::id()));
+    std::fs::write(
+        &banded,
+        std::fs::read_to_string(&study).unwrap().replace(
+            "identify = { start = 1.4, pod = 3, order = 8 }",
+            "identify = { start = 1.4, pod = 3, order = 8, max_frequency_hz = 5.0 }",
+        ),
+    )
+    .unwrap();
+    let o = slipstream(&[
+        "study",
+        banded.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--reidentify",
+    ]);
+    let _ = std::fs::remove_file(&banded);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("0 runs to do, 4 kept")
+            && stderr(&o).contains("identifying 4 kept runs again"),
+        "{}",
+        stderr(&o)
+    );
+    for r in [
+        "u18.thrust",
+        "u18.thrust-torque",
+        "u22.thrust",
+        "u22.thrust-torque",
+    ] {
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(runs.join(r).join("identify.json")).unwrap(),
+        )
+        .unwrap();
+        let f: Vec<f64> = v["modes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| m["frequency_hz"].as_f64().unwrap())
+            .collect();
+        assert!(f.iter().all(|f| *f <= 5.0), "{r}: {f:?}");
+        assert!(
+            !r.starts_with("u22") || f.iter().any(|f| (4.0..4.4).contains(f)),
+            "{r}: {f:?}"
+        );
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(report.contains("< ζ < 0.25 below 5 Hz."), "{report}");
+    run_study();
     // A run whose recording was removed (they are large) stays done: its modes stay in the
     // report and the flutter speeds are still interpolated.
     std::fs::remove_file(runs.join("u22.thrust/recording.mcap")).unwrap();

@@ -98,6 +98,21 @@ pub struct IdentifySettings {
     /// Decimation factor (`slipstream identify --decimate`; 1: none).
     #[serde(default = "one")]
     pub decimate: usize,
+    /// Poles at or below this damping ratio are rejected (`slipstream identify --zeta-min`).
+    /// The default −0.25 (−ζ_max) keeps growing modes: a flutter study must see them (the
+    /// identify command's −0.01, for undamped structures, rejected the growing 0.61 Hz mode,
+    /// ζ = −0.060, of the quick u15.5-6000.aero run of 2026-12-21).
+    #[serde(default = "minus_zeta_max")]
+    pub zeta_min: f64,
+    /// Poles above this frequency (Hz) are rejected (`slipstream identify --max-frequency`):
+    /// with growing poles admitted, the band keeps a model's spare poles at forced harmonics
+    /// or in the noise out of the modes (default: no limit).
+    #[serde(default)]
+    pub max_frequency_hz: Option<f64>,
+}
+
+fn minus_zeta_max() -> f64 {
+    -0.25
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -440,6 +455,10 @@ pub struct StudyOptions {
     /// Only this run, `CONDITION.MODELLING` (repeatable; default: every run the other filters keep).
     #[arg(long = "run")]
     pub runs: Vec<String>,
+    /// Identify the kept runs again with the study file's identification settings (those whose
+    /// recording is still there), e.g. after changing them; the runs themselves are kept.
+    #[arg(long, conflicts_with_all = ["force", "dry_run"])]
+    pub reidentify: bool,
 }
 
 /// What one run produced.
@@ -627,6 +646,21 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
             }
         }
     }
+    if opts.reidentify {
+        let kept: Vec<&mut RunOutcome> = outcomes
+            .iter_mut()
+            .filter(|o| o.wall_s.is_none() && o.recording().exists())
+            .collect();
+        eprintln!(
+            "slipstream study: identifying {} kept runs again",
+            kept.len()
+        );
+        for o in kept {
+            if let Err(e) = identify(&exe, o, &study.study.identify) {
+                o.error = Some(format!("identification: {e:#}"));
+            }
+        }
+    }
     // Runs kept from before (recorded and identified) without a replay check get one now.
     for o in outcomes.iter().filter(|o| {
         !opts.no_replay
@@ -800,6 +834,13 @@ fn identify(exe: &Path, o: &RunOutcome, s: &IdentifySettings) -> Result<()> {
         .args(["--pod", &s.pod.to_string()])
         .args(["--order", &s.order.to_string()])
         .args(["--decimate", &s.decimate.to_string()])
+        .args(["--zeta-min", &s.zeta_min.to_string()])
+        .args(
+            s.max_frequency_hz
+                .map(|f| ["--max-frequency".to_string(), f.to_string()])
+                .into_iter()
+                .flatten(),
+        )
         .arg("--json")
         .arg(o.identify_json())
         .output()

@@ -376,10 +376,23 @@ pub fn write(
             p.description
         )?;
     }
+    let id = &s.identify;
     writeln!(
         r,
-        "Base case `{}`; probe node {} (histories); identification of every run from t = {} s with {} POD modes at N4SID order {}.\n",
-        s.base, s.probe_node, s.identify.start, s.identify.pod, s.identify.order
+        "Base case `{}`; probe node {} (histories); identification of every run from t = {} s with {} POD modes at N4SID order {}{}, of the poles with {} < ζ < 0.25{}.\n",
+        s.base,
+        s.probe_node,
+        id.start,
+        id.pod,
+        id.order,
+        if id.decimate > 1 {
+            format!(" after decimating by {}", id.decimate)
+        } else {
+            String::new()
+        },
+        id.zeta_min,
+        id.max_frequency_hz
+            .map_or(String::new(), |f| format!(" below {f} Hz"))
     )?;
 
     writeln!(r, "## Runs\n")?;

@@ -244,6 +244,16 @@ pub(crate) fn prepare(
             message: "must be positive".into(),
         });
     }
+    if opts
+        .modal
+        .max_frequency_hz
+        .is_some_and(|f| f.is_nan() || f <= 0.0)
+    {
+        return Err(SysidError::BadOption {
+            name: "modal.max_frequency_hz",
+            message: format!("{:?} must be positive", opts.modal.max_frequency_hz),
+        });
+    }
     if opts.modal.zeta_min.is_nan() || opts.modal.zeta_min >= opts.modal.zeta_max {
         return Err(SysidError::BadOption {
             name: "modal.zeta_min",
@@ -344,6 +354,58 @@ pub(crate) fn make_mode(
     (mode, row)
 }
 
+/// Largest relative frequency difference and absolute damping-ratio difference between a
+/// growing pole and its counterpart at a neighbouring order.
+const CONFIRM_FREQUENCY: f64 = 0.02;
+const CONFIRM_DAMPING: f64 = 0.02;
+
+/// A growing pole (ζ < 0) of the order-`order` model stays a mode only if the models of the
+/// neighbouring orders `order` ± 2 (those the horizon allows) each have a growing pole within
+/// 2 % in frequency and 0.02 in ζ of it; else it is [`modal::PoleStatus::Unconfirmed`]. A
+/// decaying spare pole is harmless (it is damped and, with a small column of C·E, not
+/// selected), but a growing one with ζ < 0 would read as flutter: on the quickstart wing at
+/// 18 m/s, well damped, order 8 puts a pole at 2.70 Hz with ζ = −0.039 that orders 6 and 10
+/// do not have, while at 22 m/s the growing 4.19 Hz mode is at ζ = −0.034, −0.030, −0.032 at
+/// orders 6, 8, 10.
+fn confirm_growing(
+    poles: &mut [modal::Pole],
+    sub: &Subspace,
+    order: usize,
+    opts: &IdentifyOptions,
+) -> Result<(), SysidError> {
+    let growing =
+        |p: &modal::Pole| p.status == modal::PoleStatus::Physical && p.damping_ratio < 0.0;
+    if !poles.iter().any(growing) {
+        return Ok(());
+    }
+    let mut neighbours = Vec::new();
+    for o in [order.checked_sub(2), Some(order + 2)]
+        .into_iter()
+        .flatten()
+    {
+        if o >= 2 && o <= sub.max_order() {
+            let ss = sub.estimate(o, opts.n4sid.feedthrough)?;
+            neighbours.push(modal::poles(&ss, &opts.modal)?);
+        }
+    }
+    for p in poles.iter_mut().filter(|p| growing(p)) {
+        let confirmed = !neighbours.is_empty()
+            && neighbours.iter().all(|ps| {
+                ps.iter().any(|q| {
+                    q.discrete.1 > 0.0
+                        && q.damping_ratio < 0.0
+                        && (q.frequency_hz - p.frequency_hz).abs()
+                            <= CONFIRM_FREQUENCY * p.frequency_hz
+                        && (q.damping_ratio - p.damping_ratio).abs() <= CONFIRM_DAMPING
+                })
+            });
+        if !confirmed {
+            p.status = modal::PoleStatus::Unconfirmed;
+        }
+    }
+    Ok(())
+}
+
 /// Identify the modes of `data` at order `opts.n4sid.order`: POD (if asked), N4SID, pole filtering
 /// (conjugate pairs, 0 < ζ < ζ_max), then the paper's selection of the modes whose columns of C·E have the
 /// largest norms (as many as POD modes unless `opts.modal.max_modes` says otherwise), shapes U_r·C·E made
@@ -356,7 +418,8 @@ pub fn identify(
     let order = opts.n4sid.order;
     let prep = prepare(data, opts, order, reference)?;
     let ss = prep.sub.estimate(order, opts.n4sid.feedthrough)?;
-    let all = modal::poles(&ss, &opts.modal)?;
+    let mut all = modal::poles(&ss, &opts.modal)?;
+    confirm_growing(&mut all, &prep.sub, order, opts)?;
     let count = opts.modal.max_modes.unwrap_or(prep.y.nrows());
     let selected = modal::select_by_output_norm(&all, count);
     let mut warnings = prep
@@ -711,6 +774,48 @@ mod tests {
         }
     }
 
+    /// `y += 2 % of each output's range · envelope(t) · sin(2π f t + j)` on every output j: a
+    /// rotor's harmonic on the structure's record.
+    fn add_harmonic(data: &mut IdData, dt: f64, f_hz: f64, envelope: impl Fn(f64) -> f64) {
+        let w = 2.0 * std::f64::consts::PI * f_hz;
+        for j in 0..data.n_outputs() {
+            let range = data.outputs.iter().map(|y| y[j].abs()).fold(0.0, f64::max);
+            for (k, y) in data.outputs.iter_mut().enumerate() {
+                let t = k as f64 * dt;
+                y[j] += 0.02 * range * envelope(t) * (w * t + j as f64).sin();
+            }
+        }
+    }
+
+    /// The shear frame's five modes, in order: f within 0.1 % of the eigensolution, ζ within
+    /// 0.001 of `zeta`, MAC above 0.9999.
+    fn assert_shear_frame_modes(
+        id: &Identification,
+        truth: &ReferenceModes,
+        zeta: f64,
+        what: &str,
+    ) {
+        assert_eq!(id.modes.len(), 5, "{what}: {:?}", id.poles);
+        for (q, m) in id.modes.iter().enumerate() {
+            let df = (m.frequency_hz - truth.frequencies_hz[q]) / truth.frequencies_hz[q];
+            println!(
+                "{what}: mode {}: f = {:.5} Hz ({:+.4} %), zeta = {:+.5}, MAC = {:.6}",
+                q + 1,
+                m.frequency_hz,
+                100.0 * df,
+                m.damping_ratio,
+                m.mac.unwrap()
+            );
+            assert!(df.abs() < 1e-3, "{what}: mode {q}: f = {}", m.frequency_hz);
+            assert!(
+                (m.damping_ratio - zeta).abs() < 1e-3,
+                "{what}: mode {q}: zeta = {}",
+                m.damping_ratio
+            );
+            assert!(m.mac.unwrap() > 0.9999, "{what}: mode {q}: MAC {:?}", m.mac);
+        }
+    }
+
     /// The X-HALE records' situation: the structure sampled at 1 kHz (paper's runs: 500–590 Hz),
     /// modes at 0.9–6 Hz, and on every output a sustained rotor harmonic at 117 Hz (the 7000 RPM
     /// run's 1P; 2 % of the channel's largest step response, with a 10 % beat).
@@ -732,21 +837,15 @@ mod tests {
             .unwrap()
             .window(Some(1.4), None)
             .unwrap();
-        let w = 2.0 * std::f64::consts::PI * 117.0;
         // Order 12 for 5 modes (at 18 the decimated modes come out to 1e-5, and undecimated
         // too: the spare pairs take the harmonic).
         let mut opts = shear_opts(PodRank::Modes(5), 12);
         opts.pod.as_mut().unwrap().reference = PodReference::First;
         opts.n4sid.horizon = None;
         let mut data = data;
-        for j in 0..data.n_outputs() {
-            let range = data.outputs.iter().map(|y| y[j].abs()).fold(0.0, f64::max);
-            for (k, y) in data.outputs.iter_mut().enumerate() {
-                let t = k as f64 * dt;
-                let beat = 1.0 + 0.1 * (2.0 * std::f64::consts::PI * 0.7 * t).sin();
-                y[j] += 0.02 * range * beat * (w * t + j as f64).sin();
-            }
-        }
+        add_harmonic(&mut data, dt, 117.0, |t| {
+            1.0 + 0.1 * (2.0 * std::f64::consts::PI * 0.7 * t).sin()
+        });
         let raw = identify(&data, &opts, Some(&truth)).unwrap();
         for m in &raw.modes {
             println!(
@@ -755,27 +854,53 @@ mod tests {
             );
         }
         let id = identify(&data.decimate(10).unwrap(), &opts, Some(&truth)).unwrap();
-        assert_eq!(id.modes.len(), 5, "{:?}", id.poles);
-        for (q, m) in id.modes.iter().enumerate() {
-            let df = (m.frequency_hz - truth.frequencies_hz[q]) / truth.frequencies_hz[q];
-            println!(
-                "decimated: mode {}: f = {:.5} Hz ({:+.4} %), zeta = {:.5}, MAC = {:.6}",
-                q + 1,
-                m.frequency_hz,
-                100.0 * df,
-                m.damping_ratio,
-                m.mac.unwrap()
-            );
-            assert!(df.abs() < 1e-3, "mode {q}: f = {}", m.frequency_hz);
-            assert!(
-                (m.damping_ratio - 0.02).abs() < 1e-3,
-                "mode {q}: zeta = {}",
-                m.damping_ratio
-            );
-            assert!(m.mac.unwrap() > 0.9999, "mode {q}: MAC {:?}", m.mac);
-        }
+        assert_shear_frame_modes(&id, &truth, 0.02, "decimated");
         for fit in &id.fits {
             println!("decimated {}: NRMSE {:.5}", fit.name, fit.nrmse);
         }
+    }
+
+    /// A flutter study's records grow: the shear frame with every mode at ζ = −0.02 (modal
+    /// damping of the eigensolution, sysid.md §3), a step load at 1.5 s, and a growing 117 Hz
+    /// harmonic of 2 % on every output (a rotor's once per revolution, as in the X-HALE runs).
+    /// The ζ > −0.01 rule of undamped structures rejects the growing modes; ζ > −0.25 below
+    /// 50 Hz finds all five (f within 0.1 %, ζ within 0.001 of −0.02) and marks the harmonic's
+    /// poles out of band.
+    #[test]
+    fn growing_modes_are_kept_and_a_harmonic_is_out_of_band() {
+        let sf = ShearFrame {
+            zeta: -0.02,
+            ..Default::default()
+        };
+        let truth = sf.modes().unwrap();
+        let dt = 0.001;
+        let mut data = sf
+            .step_response(6000, dt, 1.5, &[(0, 5.0), (2, 1.0), (4, 1.0)])
+            .unwrap()
+            .window(Some(1.4), None)
+            .unwrap();
+        add_harmonic(&mut data, dt, 117.0, |t| (0.3 * t).exp());
+        let mut opts = shear_opts(PodRank::Modes(5), 14);
+        opts.pod.as_mut().unwrap().reference = PodReference::First;
+        opts.n4sid.horizon = None;
+        opts.modal.zeta_min = -0.01;
+        let clipped = identify(&data, &opts, Some(&truth)).unwrap();
+        assert!(
+            clipped.modes.iter().all(|m| m.frequency_hz > 50.0),
+            "ζ > −0.01 kept a growing mode: {:?}",
+            clipped.modes
+        );
+        opts.modal.zeta_min = -0.25;
+        opts.modal.max_frequency_hz = Some(50.0);
+        let id = identify(&data, &opts, Some(&truth)).unwrap();
+        assert_shear_frame_modes(&id, &truth, -0.02, "growing");
+        assert!(
+            id.poles
+                .iter()
+                .any(|p| p.status == modal::PoleStatus::OutOfBand
+                    && (p.frequency_hz - 117.0).abs() < 1.0),
+            "{:?}",
+            id.poles
+        );
     }
 }

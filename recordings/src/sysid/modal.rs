@@ -44,6 +44,11 @@ pub enum PoleStatus {
     NonPositiveDamping,
     /// ζ ≥ ζ_max.
     OverDamped,
+    /// Above the band of interest (`ModalOptions::max_frequency_hz`).
+    OutOfBand,
+    /// Growing (ζ < 0) but not found at the neighbouring model orders: a spare pole of this
+    /// order, not a mode (see [`crate::sysid::identify::identify`]).
+    Unconfirmed,
 }
 
 /// One eigenvalue of A with its modal parameters.
@@ -81,6 +86,10 @@ pub struct ModalOptions {
     /// Number of modes kept by the column-norm rule; `None` keeps as many as there are POD modes (or outputs):
     /// "the number of frequencies determined should be no more than the number of POD modes" (paper §3.2).
     pub max_modes: Option<usize>,
+    /// Poles above this undamped frequency (Hz) are not modes of interest: with a negative
+    /// `zeta_min` it keeps the spare poles a model places in the noise or at a forced
+    /// harmonic (growing or not) out of the selection. `None`: every frequency.
+    pub max_frequency_hz: Option<f64>,
 }
 
 impl Default for ModalOptions {
@@ -89,6 +98,7 @@ impl Default for ModalOptions {
             zeta_max: 0.25,
             zeta_min: 0.0,
             max_modes: None,
+            max_frequency_hz: None,
         }
     }
 }
@@ -145,6 +155,8 @@ pub fn poles(ss: &StateSpace, opts: &ModalOptions) -> Result<Vec<Pole>, SysidErr
             PoleStatus::Unpaired
         } else if ld.1 < 0.0 {
             PoleStatus::Conjugate
+        } else if opts.max_frequency_hz.is_some_and(|fmax| f > fmax) {
+            PoleStatus::OutOfBand
         } else if zeta <= zeta_min {
             PoleStatus::NonPositiveDamping
         } else if zeta >= zeta_max {
