@@ -199,6 +199,10 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
     assert!(pruned.contains("0 runs to do, 4 kept"), "{pruned}");
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(report.contains("| not kept |"), "{report}");
+    assert!(
+        report.contains("(their recordings were not kept): u22.thrust."),
+        "{report}"
+    );
     assert_eq!(report.matches("→ flutter speed ").count(), 2, "{report}");
 }
 

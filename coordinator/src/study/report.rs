@@ -463,11 +463,26 @@ pub fn write(
     writeln!(r, "\n## Equilibrium before the perturbation\n")?;
     writeln!(
         r,
-        "The state each run has reached when its perturbation starts; the drift column (change over the last 0.1 s) says how far it is from rest. {}\n",
-        if trimmed.len() == data.len() {
+        "The state each run has reached when its perturbation starts; the drift column (change over the last 0.1 s) says how far it is from rest. {}{}\n",
+        if trimmed.len() == data.iter().filter(|d| d.hist.is_some()).count() {
             "Every run started from its static trim, so the drift is the dynamic start (unsteady wake, the propeller wake developing) and not a settling from the undeformed beam."
         } else {
             "Runs without `[trim]` start from the undeformed beam and their damping brings them towards the static aeroelastic equilibrium."
+        },
+        {
+            let gone: Vec<&str> = data
+                .iter()
+                .filter(|d| d.hist.is_none())
+                .map(|d| d.o.run.name.as_str())
+                .collect();
+            if gone.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " Not in this table or the trim's (their recordings were not kept): {}.",
+                    gone.join(", ")
+                )
+            }
         }
     )?;
     writeln!(
