@@ -560,6 +560,22 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
         outcomes.len(),
         opts.out.display()
     );
+    if opts.reidentify {
+        // Every outcome so far is a kept run.
+        let kept: Vec<&mut RunOutcome> = outcomes
+            .iter_mut()
+            .filter(|o| o.recording().exists())
+            .collect();
+        eprintln!(
+            "slipstream study: identifying {} kept runs again",
+            kept.len()
+        );
+        for o in kept {
+            if let Err(e) = identify(&exe, o, &study.study.identify) {
+                o.error = Some(format!("identification: {e:#}"));
+            }
+        }
+    }
     let mut running: Vec<Slot> = Vec::new();
     queue.reverse();
     while !queue.is_empty() || !running.is_empty() {
@@ -643,21 +659,6 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
                     outcomes.push(o);
                 }
                 Slot::Finishing(_) => i += 1,
-            }
-        }
-    }
-    if opts.reidentify {
-        let kept: Vec<&mut RunOutcome> = outcomes
-            .iter_mut()
-            .filter(|o| o.wall_s.is_none() && o.recording().exists())
-            .collect();
-        eprintln!(
-            "slipstream study: identifying {} kept runs again",
-            kept.len()
-        );
-        for o in kept {
-            if let Err(e) = identify(&exe, o, &study.study.identify) {
-                o.error = Some(format!("identification: {e:#}"));
             }
         }
     }
@@ -827,20 +828,18 @@ fn replay_propeller(exe: &Path, o: &RunOutcome) {
 }
 
 fn identify(exe: &Path, o: &RunOutcome, s: &IdentifySettings) -> Result<()> {
-    let out = Command::new(exe)
-        .arg("identify")
+    let mut cmd = Command::new(exe);
+    cmd.arg("identify")
         .arg(o.recording())
         .args(["--start", &s.start.to_string()])
         .args(["--pod", &s.pod.to_string()])
         .args(["--order", &s.order.to_string()])
         .args(["--decimate", &s.decimate.to_string()])
-        .args(["--zeta-min", &s.zeta_min.to_string()])
-        .args(
-            s.max_frequency_hz
-                .map(|f| ["--max-frequency".to_string(), f.to_string()])
-                .into_iter()
-                .flatten(),
-        )
+        .args(["--zeta-min", &s.zeta_min.to_string()]);
+    if let Some(f) = s.max_frequency_hz {
+        cmd.args(["--max-frequency", &f.to_string()]);
+    }
+    let out = cmd
         .arg("--json")
         .arg(o.identify_json())
         .output()
