@@ -61,7 +61,8 @@ pub struct IdentifyArgs {
     /// 0.04 s of a 500 Hz record left out at each end. Keeps the rotors' harmonics (100–120 Hz
     /// in the X-HALE runs) out of a model of the aeroelastic modes (below 10 Hz). A decimated
     /// record has fewer samples: lower the order with it (the full X-HALE runs by 10 at order 8
-    /// fit 87–96 % on the first POD coefficient; at order 18 their spare poles diverge).
+    /// fit 87–96 % on the first POD coefficient; at order 18 some do not fit at all: with the
+    /// step 0.06 s into 223 samples, B is ill-determined and the forced response runs to 1e8).
     #[arg(long, default_value_t = 1)]
     pub decimate: usize,
     /// Number of POD modes kept (POD about the window's first snapshot). Without --pod or --energy, a
@@ -726,6 +727,17 @@ fn print_summary(
         .map(|f| format!("{} {:.2} %", f.name, f.fit_percent))
         .collect();
     println!("fit (100·(1 − NRMSE)): {}", fits.join(", "));
+    if !id.fits_without.is_empty() {
+        let poles: Vec<String> = id
+            .fits_without
+            .iter()
+            .map(|(f, z)| format!("{f:.2} Hz (zeta {z:+.4})"))
+            .collect();
+        println!(
+            "the fits simulate the model without its growing poles that are not modes: {}",
+            poles.join(", ")
+        );
+    }
 }
 
 #[cfg(test)]

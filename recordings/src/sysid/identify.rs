@@ -198,6 +198,9 @@ pub struct Identification {
     pub poles: Vec<Pole>,
     /// Fit of each identified output.
     pub fits: Vec<OutputFit>,
+    /// The growing poles that are not modes (f Hz, ζ), left out of the model the fits simulate
+    /// ([`modal::without_spare_growth`]); `model` still has them.
+    pub fits_without: Vec<(f64, f64)>,
     /// MAC of every selected mode (rows) against every reference mode (columns).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mac_matrix: Option<Vec<Vec<f64>>>,
@@ -360,13 +363,15 @@ const CONFIRM_FREQUENCY: f64 = 0.02;
 const CONFIRM_DAMPING: f64 = 0.02;
 
 /// A growing pole (ζ < 0) of the order-`order` model stays a mode only if the models of the
-/// neighbouring orders `order` ± 2 (those the horizon allows) each have a growing pole within
-/// 2 % in frequency and 0.02 in ζ of it; else it is [`modal::PoleStatus::Unconfirmed`]. A
-/// decaying spare pole is harmless (it is damped and, with a small column of C·E, not
-/// selected), but a growing one with ζ < 0 would read as flutter: on the quickstart wing at
-/// 18 m/s, well damped, order 8 puts a pole at 2.70 Hz with ζ = −0.039 that orders 6 and 10
-/// do not have, while at 22 m/s the growing 4.19 Hz mode is at ζ = −0.034, −0.030, −0.032 at
-/// orders 6, 8, 10.
+/// neighbouring orders `order` ± 2 (those the horizon allows) each have a pole within 2 % in
+/// frequency and 0.02 in ζ of it; else it is [`modal::PoleStatus::Unconfirmed`]. A decaying
+/// spare pole is harmless (it is damped and, with a small column of C·E, not selected), but a
+/// growing one with ζ < 0 would read as flutter: on the quickstart wing at 18 m/s, well damped,
+/// order 8 puts a pole at 2.70 Hz with ζ = −0.039 that orders 6 and 10 do not have, while at
+/// 22 m/s the growing 4.19 Hz mode is at ζ = −0.034, −0.030, −0.032 at orders 6, 8, 10. The
+/// neighbours' pole need not grow itself: a mode at the edge of stability falls on either side
+/// of zero from one order to the next (the X-HALE's tip mode at 15.5 m/s with the slipstream,
+/// quick preset: 0.796 Hz ζ −0.0079, 0.795 Hz −0.0070, 0.806 Hz +0.0041 at orders 16, 18, 20).
 fn confirm_growing(
     poles: &mut [modal::Pole],
     sub: &Subspace,
@@ -389,21 +394,24 @@ fn confirm_growing(
         }
     }
     for p in poles.iter_mut().filter(|p| growing(p)) {
-        let confirmed = !neighbours.is_empty()
-            && neighbours.iter().all(|ps| {
-                ps.iter().any(|q| {
-                    q.discrete.1 > 0.0
-                        && q.damping_ratio < 0.0
-                        && (q.frequency_hz - p.frequency_hz).abs()
-                            <= CONFIRM_FREQUENCY * p.frequency_hz
-                        && (q.damping_ratio - p.damping_ratio).abs() <= CONFIRM_DAMPING
-                })
-            });
-        if !confirmed {
+        if !confirmed_by(p, &neighbours) {
             p.status = modal::PoleStatus::Unconfirmed;
         }
     }
     Ok(())
+}
+
+/// Whether every neighbouring order's poles have one (Im λ > 0) within 2 % in frequency and
+/// 0.02 in ζ of `p`, growing or not; no neighbours, no confirmation.
+fn confirmed_by(p: &modal::Pole, neighbours: &[Vec<modal::Pole>]) -> bool {
+    !neighbours.is_empty()
+        && neighbours.iter().all(|ps| {
+            ps.iter().any(|q| {
+                q.discrete.1 > 0.0
+                    && (q.frequency_hz - p.frequency_hz).abs() <= CONFIRM_FREQUENCY * p.frequency_hz
+                    && (q.damping_ratio - p.damping_ratio).abs() <= CONFIRM_DAMPING
+            })
+        })
 }
 
 /// Identify the modes of `data` at order `opts.n4sid.order`: POD (if asked), N4SID, pole filtering
@@ -449,8 +457,9 @@ pub fn identify(
             mac_rows.push(r);
         }
     }
-    let x0 = modal::initial_state(&ss, prep.u.as_ref(), prep.y.as_ref());
-    let simulated = ss.simulate(prep.u.as_ref(), &x0);
+    let (fit_model, fits_without) = modal::without_spare_growth(&ss, &all)?;
+    let x0 = modal::initial_state(&fit_model, prep.u.as_ref(), prep.y.as_ref());
+    let simulated = fit_model.simulate(prep.u.as_ref(), &x0);
     let fits = modal::nrmse(prep.y.as_ref(), simulated.as_ref())
         .into_iter()
         .zip(&prep.y_names)
@@ -472,6 +481,7 @@ pub fn identify(
         singular_values: prep.sub.singular_values().to_vec(),
         poles: all,
         fits,
+        fits_without,
         mac_matrix: reference.map(|_| mac_rows),
         model: ss,
         warnings,
@@ -824,8 +834,11 @@ mod tests {
     /// Decimated by 10 (0.8 × 50 Hz cut-off) the five modes come back: frequencies within 0.1 %,
     /// ζ within 0.001 of 0.02, MAC > 0.9999 (sysid.md §3 for the system; tighter than the
     /// noisy-data thresholds of `shear_frame_five_pod_modes`, the harmonic's residual after the
-    /// filter being 1/(1 + (117/40)⁸) ≈ 2e-4 of it). The fits are printed, not checked: the
-    /// spare states of noise-free data come out unstable and the simulated model diverges.
+    /// filter being 1/(1 + (117/40)⁸) ≈ 2e-4 of it). The spare states of noise-free data come
+    /// out growing; simulated with them the model diverged (NRMSE NaN on every output), so the
+    /// fits simulate the model without them: finite on every output, and within 5 % on the
+    /// first POD coefficient, which carries 99.8 % of the energy (`shear_frame_five_pod_modes`
+    /// asks 50 % of every coefficient with 5 % noise; noise-free, 30 % here).
     #[test]
     fn decimation_removes_a_rotor_harmonic() {
         // ref: shared/reference/sysid.md §3 (system); paper §4.2 (excitation)
@@ -858,6 +871,10 @@ mod tests {
         for fit in &id.fits {
             println!("decimated {}: NRMSE {:.5}", fit.name, fit.nrmse);
         }
+        assert!(!id.fits_without.is_empty());
+        println!("POD energy {:?}", id.pod.as_ref().unwrap().energy);
+        assert!(id.fits[0].nrmse < 0.05, "{:?}", id.fits);
+        assert!(id.fits.iter().all(|f| f.nrmse < 0.3), "{:?}", id.fits);
     }
 
     /// A flutter study's records grow: the shear frame with every mode at ζ = −0.02 (modal
@@ -902,5 +919,54 @@ mod tests {
             "{:?}",
             id.poles
         );
+    }
+
+    /// A pole of f Hz and damping ratio ζ at dt = 0.002 s (the X-HALE records), Im λ > 0.
+    fn pole(f: f64, zeta: f64) -> modal::Pole {
+        let w = 2.0 * std::f64::consts::PI * f;
+        let lc = (-zeta * w, w * (1.0 - zeta * zeta).sqrt());
+        let dt = 0.002;
+        let m = (lc.0 * dt).exp();
+        modal::Pole {
+            discrete: (m * (lc.1 * dt).cos(), m * (lc.1 * dt).sin()),
+            continuous: lc,
+            frequency_hz: f,
+            damped_frequency_hz: lc.1 / (2.0 * std::f64::consts::PI),
+            damping_ratio: zeta,
+            status: modal::PoleStatus::Physical,
+            output_norm: 1.0,
+            output_shape: Vec::new(),
+        }
+    }
+
+    /// The confirmation of a growing pole by the neighbouring orders, with the poles of two real
+    /// identifications: the X-HALE's tip mode at 15.5 m/s with the slipstream (quick preset,
+    /// docs/xhale-study/quick-2026-12-22: 0.796 Hz ζ −0.0079, 0.795 Hz −0.0070, 0.806 Hz +0.0041
+    /// at orders 16, 18, 20) is confirmed though order 20 has it decaying; the quickstart wing's
+    /// spare pole at 18 m/s (2.70 Hz, ζ −0.039 at order 8 alone) is not by poles 5 % away or
+    /// 0.03 apart in ζ, nor without neighbours.
+    #[test]
+    fn a_growing_pole_is_confirmed_by_its_neighbours_on_either_side_of_zero() {
+        let tip = pole(0.795, -0.0070);
+        let orders = [vec![pole(0.796, -0.0079)], vec![pole(0.806, 0.0041)]];
+        assert!(confirmed_by(&tip, &orders));
+        let spare = pole(2.70, -0.039);
+        assert!(!confirmed_by(
+            &spare,
+            &[vec![pole(2.835, -0.039)], vec![pole(2.70, -0.035)]]
+        ));
+        assert!(!confirmed_by(
+            &spare,
+            &[vec![pole(2.70, -0.035)], vec![pole(2.70, -0.009)]]
+        ));
+        assert!(!confirmed_by(&spare, &[]));
+        // A conjugate (Im λ < 0) does not count.
+        let mut conj = pole(2.70, -0.035);
+        conj.discrete.1 = -conj.discrete.1;
+        assert!(!confirmed_by(&spare, &[vec![conj]]));
+        assert!(confirmed_by(
+            &spare,
+            &[vec![pole(2.70, -0.035)], vec![pole(2.68, -0.050)]]
+        ));
     }
 }

@@ -244,6 +244,80 @@ pub fn mac_complex(a: &[Cplx], b: &[Cplx]) -> f64 {
     (re * re + im * im) / (aa * bb)
 }
 
+/// The model the fits simulate: `ss` without the growing poles that are not modes (out of
+/// band, unconfirmed, or below ζ_min). Such a spare pole is where a model puts a forced rotor
+/// harmonic a few per cent unstable (117.7 Hz at ζ = −0.033 grows as e^{24 t}), and simulated
+/// over a record of seconds it swamps every output. Each dropped eigenvalue λ_i goes with its
+/// spectral projector P = Σ v_i w_iᵀ (v_i the eigenvectors, w_iᵀ the rows of V⁻¹):
+/// A' = A(I − P), B' = (I − P)B, C and D kept, so the other poles, their shapes and the gains
+/// through them are unchanged. The growing modes a flutter study keeps (`Physical`) stay.
+/// Returns the model and the dropped poles as (f Hz, ζ), one per conjugate pair; with none to
+/// drop, `ss` itself.
+pub fn without_spare_growth(
+    ss: &StateSpace,
+    poles: &[Pole],
+) -> Result<(StateSpace, Vec<(f64, f64)>), SysidError> {
+    use faer::c64;
+    use faer::linalg::solvers::DenseSolveCore;
+    let n = ss.order();
+    let scale = poles
+        .iter()
+        .map(|p| p.discrete.0.hypot(p.discrete.1))
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let tol = 1e-9 * scale;
+    // A mode and its conjugate share Re λ and |Im λ|.
+    let is_mode = |z: c64| {
+        poles.iter().any(|p| {
+            p.status == PoleStatus::Physical
+                && (p.discrete.0 - z.re).abs() <= tol
+                && (p.discrete.1.abs() - z.im.abs()).abs() <= tol
+        })
+    };
+    let evd =
+        ss.a.eigen()
+            .map_err(|_| SysidError::Numerical("eigen-decomposition of A"))?;
+    let vals: Vec<c64> = evd.S().column_vector().iter().copied().collect();
+    let drop: Vec<usize> = (0..n)
+        .filter(|&q| vals[q].norm() > 1.0 && !is_mode(vals[q]))
+        .collect();
+    if drop.is_empty() {
+        return Ok((ss.clone(), Vec::new()));
+    }
+    let v = evd.U();
+    let w = v.partial_piv_lu().inverse();
+    // A nearly defective A (two eigenvectors almost parallel) has no trustworthy V⁻¹: then the
+    // fits simulate the whole model, as before.
+    let mut residual = 0.0f64;
+    for r in 0..n {
+        for c in 0..n {
+            let vw: c64 = (0..n).map(|i| v[(r, i)] * w[(i, c)]).sum();
+            let id = if r == c { 1.0 } else { 0.0 };
+            residual = residual.max((vw - c64::new(id, 0.0)).norm());
+        }
+    }
+    if residual.is_nan() || residual >= 1e-8 {
+        return Ok((ss.clone(), Vec::new()));
+    }
+    // P = Σ_{i dropped} v_i w_iᵀ: real, the dropped set being closed under conjugation.
+    let mut keep = Mat::<f64>::identity(n, n);
+    for r in 0..n {
+        for c in 0..n {
+            let p: c64 = drop.iter().map(|&i| v[(r, i)] * w[(i, c)]).sum();
+            keep[(r, c)] -= p.re;
+        }
+    }
+    let mut reduced = ss.clone();
+    reduced.a = &ss.a * &keep;
+    reduced.b = &keep * &ss.b;
+    let dropped = drop
+        .iter()
+        .filter(|&&q| vals[q].im >= 0.0)
+        .map(|&q| frequency_damping(continuous_pole((vals[q].re, vals[q].im), ss.dt)))
+        .collect();
+    Ok((reduced, dropped))
+}
+
 /// Initial state by least squares over the whole record: [C; CA; …; CA^{N−1}]·x0 = y − ŷ(x0 = 0).
 pub fn initial_state(ss: &StateSpace, u: MatRef<'_, f64>, y: MatRef<'_, f64>) -> Vec<f64> {
     let n = ss.order();
