@@ -468,7 +468,8 @@ pub fn identify(
             nrmse: e,
             fit_percent: 100.0 * (1.0 - e),
         })
-        .collect();
+        .collect::<Vec<OutputFit>>();
+    warnings.extend(poor_fits(&fits));
     Ok(Identification {
         modes,
         dt: data.dt,
@@ -489,6 +490,26 @@ pub fn identify(
         simulated,
         pod: prep.pod,
     })
+}
+
+/// A warning for every output the simulated model fits below 0 % (NaN included): its response
+/// is further from the record than the record's own mean, so the model does not describe the
+/// record and its modes are doubtful. Seen on the X-HALE runs decimated by 10 at order 18 (the
+/// step 0.06 s into 223 samples: fits down to −4e7 %).
+fn poor_fits(fits: &[OutputFit]) -> Vec<String> {
+    fits.iter()
+        .filter(|f| f.fit_percent.is_nan() || f.fit_percent < 0.0)
+        .map(|f| {
+            let msg = format!(
+                "output `{}` fits {:.1} %: the model's simulated response is further from the record than \
+                 the record's mean, so its modes are doubtful; lower the order, lengthen the window or \
+                 check the excitation",
+                f.name, f.fit_percent
+            );
+            tracing::warn!("{msg}");
+            msg
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -968,5 +989,80 @@ mod tests {
             &spare,
             &[vec![pole(2.70, -0.035)], vec![pole(2.68, -0.050)]]
         ));
+    }
+
+    /// A record the model cannot describe is said so. The shear frame's step response (sysid.md
+    /// §3 system, paper §4.2 excitation) in a window of 2.26 s from 0.06 s before the step,
+    /// decimated by 10 to 219 samples, at order 18 — the shape of the X-HALE records decimated
+    /// by 10. Noise-free, the four POD coefficients fit 62–99 % and the four lowest modes come
+    /// back (f within 1e-6 relative): no warning. With Gaussian noise of 5 % of each output's
+    /// standard deviation three of the fits fall below 0 % (44, −43, −41, −37 %): a warning
+    /// names each such output.
+    #[test]
+    fn a_fit_below_zero_is_a_warning() {
+        // ref: shared/reference/sysid.md §3 (system); fit below 0 = NRMSE above 1 (worse than the mean)
+        let sf = ShearFrame::default();
+        let clean = sf
+            .step_response(3700, 0.001, 1.5, &[(0, 5.0), (2, 1.0), (4, 1.0)])
+            .unwrap()
+            .window(Some(1.44), None)
+            .unwrap()
+            .decimate(10)
+            .unwrap();
+        let mut opts = shear_opts(PodRank::Modes(4), 18);
+        opts.pod.as_mut().unwrap().reference = PodReference::First;
+        opts.n4sid.horizon = None;
+        let fit_warnings = |id: &Identification| {
+            id.warnings
+                .iter()
+                .filter(|w| w.contains("fits") && w.contains("modes are doubtful"))
+                .cloned()
+                .collect::<Vec<_>>()
+        };
+        let id = identify(&clean, &opts, None).unwrap();
+        println!("noise-free fits {:?}", id.fits);
+        assert!(
+            id.fits.iter().all(|f| f.fit_percent > 50.0),
+            "{:?}",
+            id.fits
+        );
+        assert!(fit_warnings(&id).is_empty(), "{:?}", id.warnings);
+        let truth = sf.modes().unwrap();
+        assert_eq!(id.modes.len(), 4);
+        for (m, f) in id.modes.iter().zip(&truth.frequencies_hz) {
+            assert!(
+                (m.frequency_hz - f).abs() < 1e-6 * f,
+                "{} vs {f} Hz",
+                m.frequency_hz
+            );
+        }
+        let mut noisy = clean.clone();
+        let mut g = crate::sysid::noise::WhiteNoise::new(20261222);
+        for ch in 0..noisy.n_outputs() {
+            let n = noisy.len() as f64;
+            let mean = noisy.outputs.iter().map(|y| y[ch]).sum::<f64>() / n;
+            let sd = (noisy
+                .outputs
+                .iter()
+                .map(|y| (y[ch] - mean).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt();
+            for y in noisy.outputs.iter_mut() {
+                y[ch] += 0.05 * sd * g.normal();
+            }
+        }
+        let id = identify(&noisy, &opts, None).unwrap();
+        println!("noisy fits {:?}", id.fits);
+        let poor: Vec<&OutputFit> = id.fits.iter().filter(|f| f.fit_percent < 0.0).collect();
+        assert!(!poor.is_empty(), "{:?}", id.fits);
+        let warned = fit_warnings(&id);
+        assert_eq!(warned.len(), poor.len(), "{warned:?}");
+        for f in poor {
+            assert!(
+                warned.iter().any(|w| w.contains(&format!("`{}`", f.name))),
+                "{warned:?}"
+            );
+        }
     }
 }
