@@ -217,6 +217,7 @@ fn real_main() -> Result<()> {
             Ok(())
         }
         Command::Info { file, json } => {
+            runtime::signals::quiet_broken_pipe();
             let i = info::info(&file)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&i)?);
@@ -225,7 +226,10 @@ fn real_main() -> Result<()> {
             }
             Ok(())
         }
-        Command::Identify(args) => identify::run(&args),
+        Command::Identify(args) => {
+            runtime::signals::quiet_broken_pipe();
+            identify::run(&args)
+        }
         Command::Study { study: path, opts } => study::run(&path, &opts).map(|_| ()),
         Command::Replay(a) => match &a.node {
             Some(role) => {

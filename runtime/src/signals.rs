@@ -39,3 +39,15 @@ pub fn received() -> Option<&'static str> {
         _ => Some("a signal"),
     }
 }
+
+/// For commands that only print (no sockets): a closed stdout (`slipstream info F | head`) ends
+/// the process quietly, as `ls | head` does, instead of `println!` panicking on the broken pipe.
+/// Not for anything that talks over Zenoh: there a peer's closed socket must be an error, not
+/// the end of the process (why Rust ignores SIGPIPE by default).
+pub fn quiet_broken_pipe() {
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default disposition has no preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}

@@ -198,6 +198,20 @@ fn info_lists_channels_counts_span_and_models() {
         t.contains("aero/step/reply") && t.contains("model null") && t.contains("step time  aero"),
         "{t}"
     );
+    // `slipstream info F | head`: the reader gone before the first line, the process ends as
+    // `ls` does (SIGPIPE), without a panic on stderr.
+    let mut child = Command::new(bin("slipstream"))
+        .args(["info", s.path("info.mcap").to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(out.status.signal(), Some(13), "{:?}", out.status);
 }
 
 /// A node of another run, on the same Zenoh network, neither answers nor disturbs this one.
