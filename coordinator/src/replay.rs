@@ -519,7 +519,11 @@ fn finish_step(
     )
 }
 
-/// The replayed node must read and write the recorded variables with the recorded mesh sizes.
+/// The replayed node must find its inputs in the recorded requests and write the recorded
+/// outputs, with the recorded mesh sizes. Inputs go one way, outputs the other: the coordinator
+/// sends a node only what its description lists, so an input the recorded node did not list
+/// is not in the recording (a replayed node may read fewer: an older strip model listed the
+/// particles it ignores), and every recorded output must come back to be compared.
 fn check_interface(
     role: &str,
     recorded: Option<&v1::NodeDescription>,
@@ -528,22 +532,22 @@ fn check_interface(
     let (Some(a), Some(b)) = (recorded, replayed) else {
         return Ok(());
     };
-    for (kind, ra, rb) in [
-        ("input", &a.inputs, &b.inputs),
-        ("output", &a.outputs, &b.outputs),
+    for (kind, needed, needed_by, offered, offered_by) in [
+        ("input", &b.inputs, "replayed", &a.inputs, "recorded"),
+        ("output", &a.outputs, "recorded", &b.outputs, "replayed"),
     ] {
-        for va in ra {
-            match rb.iter().find(|v| v.name == va.name) {
+        for v in needed {
+            match offered.iter().find(|o| o.name == v.name) {
                 None => bail!(
-                    "interface mismatch: the recorded {role} node has {kind} `{}` (shape {:?}); the replayed node has none",
-                    va.name,
-                    va.shape
+                    "interface mismatch: the {needed_by} {role} node has {kind} `{}` (shape {:?}); the {offered_by} node has none",
+                    v.name,
+                    v.shape
                 ),
-                Some(vb) if !va.shape.is_empty() && !vb.shape.is_empty() && va.shape[0] != vb.shape[0] => bail!(
-                    "interface mismatch: {kind} `{}` has shape {:?} in the recording but {:?} from the replayed {role} node",
-                    va.name,
-                    va.shape,
-                    vb.shape
+                Some(o) if !v.shape.is_empty() && !o.shape.is_empty() && v.shape[0] != o.shape[0] => bail!(
+                    "interface mismatch: {kind} `{}` has shape {:?} at the {needed_by} {role} node but {:?} at the {offered_by} one",
+                    v.name,
+                    v.shape,
+                    o.shape
                 ),
                 _ => {}
             }
