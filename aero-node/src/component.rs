@@ -315,6 +315,21 @@ fn host_name() -> String {
 impl Component for AeroComponent {
     fn description(&self) -> v1::NodeDescription {
         let n = self.n_nodes as u32;
+        let mut inputs = vec![var(
+            "beam_state",
+            vec![n, 3],
+            "m",
+            "beam node positions, orientations, velocities, angular velocities",
+        )];
+        // Strip theory has no induced velocity to add the propellers' to.
+        if !matches!(self.model, Model::Strip(_)) {
+            inputs.push(var(
+                "particles",
+                vec![],
+                "m^3/s",
+                "propeller vortex particles and blade bound segments (external induced velocity)",
+            ));
+        }
         v1::NodeDescription {
             role: "aero".into(),
             model: self.model_name.into(),
@@ -326,10 +341,7 @@ impl Component for AeroComponent {
                 deterministic: true,
                 can_trim: true,
             }),
-            inputs: vec![
-                var("beam_state", vec![n, 3], "m", "beam node positions, orientations, velocities, angular velocities"),
-                var("particles", vec![], "m^3/s", "propeller vortex particles and blade bound segments (external induced velocity; used by uvlm)"),
-            ],
+            inputs,
             outputs: vec![
                 var("loads", vec![n, 3], "N", "aerodynamic forces and moments (about each node) on every beam node; source \"aero\", dead"),
                 var("vorticity", vec![], "m^2/s", "lifting-surface lattice and wake vertices and ring circulations"),

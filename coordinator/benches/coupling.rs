@@ -21,7 +21,14 @@ use std::time::Instant;
 
 const STEPS: u64 = 2000;
 
-fn case_text(scheme: &str) -> String {
+/// The bench case; with `reads_vorticity` the propeller declares the aero's `vorticity` as an
+/// input (as `ll-vvp` does), so Gauss–Seidel steps it after the aero node instead of with it.
+fn case_text(scheme: &str, reads_vorticity: bool) -> String {
+    let propeller_config = if reads_vorticity {
+        "config = { reads = [\"beam_state\", \"vorticity\"] }"
+    } else {
+        ""
+    };
     format!(
         r#"
 [run]
@@ -39,6 +46,7 @@ config = {{ nodes = 17 }}
 model = "null"
 [nodes.propeller]
 model = "null"
+{propeller_config}
 [[perturbation]]
 node = 16
 start = 1.5
@@ -121,14 +129,9 @@ fn in_process(case: &LoadedCase, out: &Path) -> f64 {
         let order = [1usize, 2, 0];
         for idx in order {
             let inputs = match idx {
-                1 => v1::Exchange {
+                // What the null nodes read (`slipstream run` sends each node only that).
+                1 | 2 => v1::Exchange {
                     beam_state: beam.clone(),
-                    particles: prop_out.particles.clone(),
-                    ..Default::default()
-                },
-                2 => v1::Exchange {
-                    beam_state: beam.clone(),
-                    vorticity: aero_out.vorticity.clone(),
                     ..Default::default()
                 },
                 _ => v1::Exchange {
@@ -171,10 +174,18 @@ fn main() {
     runtime::init_logging();
     let dir = std::env::temp_dir().join(format!("slipstream-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let case = LoadedCase::parse(&dir.join("bench.toml"), case_text("gauss-seidel")).unwrap();
-    let jacobi = LoadedCase::parse(&dir.join("jacobi.toml"), case_text("jacobi")).unwrap();
+    let parse = |name: &str, scheme: &str, reads_vorticity: bool| {
+        LoadedCase::parse(&dir.join(name), case_text(scheme, reads_vorticity)).unwrap()
+    };
+    let case = parse("bench.toml", "gauss-seidel", false);
+    let jacobi = parse("jacobi.toml", "jacobi", false);
+    let chained = parse("chained.toml", "gauss-seidel", true);
     let local = in_process(&case, &dir.join("inproc.mcap"));
+    // Gauss–Seidel: aero and propeller at once (the quickstart's thrust-only propeller reads
+    // only the beam state), then the structure: two round trips per step.
     let (zenoh, startup) = over_zenoh(&case, &dir.join("zenoh.mcap"), "gs");
+    // A propeller that reads the aero step's vorticity (ll-vvp): three round trips.
+    let (zenoh_c, _) = over_zenoh(&chained, &dir.join("chained.mcap"), "chained");
     // Jacobi: the three requests of a step in flight at once, one round trip per step.
     let (zenoh_j, _) = over_zenoh(&jacobi, &dir.join("jacobi.mcap"), "jacobi");
     println!("coupling overhead, quickstart topology (3 null nodes, 17 beam nodes), {STEPS} steps");
@@ -185,6 +196,10 @@ fn main() {
     println!(
         "  over zenoh, Jacobi (three requests in flight):                   median {:8.1} µs/step",
         zenoh_j * 1e6
+    );
+    println!(
+        "  over zenoh, Gauss-Seidel, a propeller reading the aero step:     median {:8.1} µs/step",
+        zenoh_c * 1e6
     );
     println!(
         "  in one process (same protocol, no bus), Gauss-Seidel:            median {:8.1} µs/step",

@@ -752,24 +752,47 @@ impl Run<'_> {
         }
     }
 
+    /// Whether `role`'s node lists `input` among the inputs of its description: a node is sent
+    /// only what it reads (a thrust-only propeller no lattice and wake, strip theory no particles).
+    fn reads(&self, role: &str, input: &str) -> bool {
+        self.nodes
+            .get(role)
+            .is_some_and(|n| n.description.inputs.iter().any(|v| v.name == input))
+    }
+
+    /// `value` if `role` reads `input`, else nothing.
+    fn if_read<T: Clone>(&self, role: &str, input: &str, value: &Option<T>) -> Option<T> {
+        if self.reads(role, input) {
+            value.clone()
+        } else {
+            None
+        }
+    }
+
     fn aero_inputs(&self) -> v1::Exchange {
+        let c = &self.coupling;
         v1::Exchange {
-            beam_state: self.coupling.beam.clone(),
-            particles: self.coupling.propeller.particles.clone(),
+            beam_state: self.if_read("aero", "beam_state", &c.beam),
+            particles: self.if_read("aero", "particles", &c.propeller.particles),
             ..Default::default()
         }
     }
 
     fn propeller_inputs(&self) -> v1::Exchange {
+        let c = &self.coupling;
         v1::Exchange {
-            beam_state: self.coupling.beam.clone(),
-            vorticity: self.coupling.aero.vorticity.clone(),
+            beam_state: self.if_read("propeller", "beam_state", &c.beam),
+            vorticity: self.if_read("propeller", "vorticity", &c.aero.vorticity),
             ..Default::default()
         }
     }
 
-    /// Loads on the structure at step k: every node's loads plus the case's perturbations at t_k.
+    /// Loads on the structure at step k: every node's loads plus the case's perturbations at t_k
+    /// (nothing if the structure does not read `loads`).
     fn structure_inputs(&self, k: u64) -> v1::Exchange {
+        if !self.reads("structure", "loads") {
+            return v1::Exchange::default();
+        }
         let t = self.case.time(k);
         let mut loads: Vec<v1::NodalLoads> = self
             .coupling
@@ -809,11 +832,6 @@ impl Run<'_> {
         }
     }
 
-    /// Send a step to `role` and wait (Gauss–Seidel).
-    fn step_node(&mut self, role: &'static str, req: v1::StepRequest) -> Result<v1::Exchange> {
-        self.call_node(role, Verb::Step, req)
-    }
-
     /// Send a step or trim query to `role`, wait, record both sides and check the reply.
     fn call_node(
         &mut self,
@@ -821,22 +839,45 @@ impl Run<'_> {
         verb: Verb,
         req: v1::StepRequest,
     ) -> Result<v1::Exchange> {
+        let mut outs = self.call_nodes(verb, vec![(role, req)])?;
+        Ok(outs.pop().expect("one reply per request"))
+    }
+
+    /// Send every request, then wait for the replies in the same order, record both sides and
+    /// check each reply. The recording has the requests in that order, then the replies: the
+    /// same file whichever node answers first. Every wait but the last sleeps at once
+    /// (`Pending::without_spin`): the nodes still working need the cores.
+    fn call_nodes(
+        &mut self,
+        verb: Verb,
+        requests: Vec<(&'static str, v1::StepRequest)>,
+    ) -> Result<Vec<v1::Exchange>> {
         let timeout = self.step_timeout;
-        let context = || format!("{} (t = {} s)", what(verb, req.step), req.t);
-        let bytes = prost::Message::encode_to_vec(&req);
-        let pending = self
-            .node(role)?
-            .remote
-            .send_encoded(verb, bytes.clone(), timeout)
-            .with_context(context)?;
-        // Recorded while the node works (it is in the recording even if no reply comes).
-        self.record_bytes::<v1::StepRequest>(role, verb, Direction::Request, req.t, &bytes)?;
-        let reply = self
-            .node(role)?
-            .remote
-            .wait_with_bytes(pending)
-            .with_context(context)?;
-        self.accept(role, verb, &req, reply)
+        let context = |req: &v1::StepRequest| format!("{} (t = {} s)", what(verb, req.step), req.t);
+        let mut pending = Vec::with_capacity(requests.len());
+        for (role, req) in requests {
+            let bytes = prost::Message::encode_to_vec(&req);
+            let p = self
+                .node(role)?
+                .remote
+                .send_encoded(verb, bytes.clone(), timeout)
+                .with_context(|| context(&req))?;
+            // Recorded while the node works (it is in the recording even if no reply comes).
+            self.record_bytes::<v1::StepRequest>(role, verb, Direction::Request, req.t, &bytes)?;
+            pending.push((role, req, p));
+        }
+        let last = pending.len().saturating_sub(1);
+        let mut outs = Vec::with_capacity(pending.len());
+        for (i, (role, req, p)) in pending.into_iter().enumerate() {
+            let p = if i < last { p.without_spin() } else { p };
+            let reply = self
+                .node(role)?
+                .remote
+                .wait_with_bytes(p)
+                .with_context(|| context(&req))?;
+            outs.push(self.accept(role, verb, &req, reply)?);
+        }
+        Ok(outs)
     }
 
     /// Record a step (or trim) reply as it arrived and check it: status, run, step, finite
@@ -889,22 +930,23 @@ impl Run<'_> {
         Ok(outputs)
     }
 
+    /// Aero, propeller, structure (docs/protocol.md §9.2). The order is one of dependencies: a
+    /// propeller that does not read `vorticity` (thrust only) needs nothing from this step's aero
+    /// step, so the two run at once — the same requests, the same replies, one wait fewer.
     fn step_gauss_seidel(&mut self, k: u64) -> Result<()> {
+        let mut phase = Vec::new();
         if self.nodes.contains_key("aero") {
-            let req = self.request(k, self.aero_inputs());
-            self.coupling.aero = self.step_node("aero", req)?;
+            phase.push(("aero", self.request(k, self.aero_inputs())));
         }
         if self.nodes.contains_key("propeller") {
-            let req = self.request(k, self.propeller_inputs());
-            self.coupling.propeller = self.step_node("propeller", req)?;
+            if self.reads("propeller", "vorticity") {
+                self.step_at_once(k, std::mem::take(&mut phase))?;
+            }
+            phase.push(("propeller", self.request(k, self.propeller_inputs())));
         }
+        self.step_at_once(k, phase)?;
         let req = self.request(k, self.structure_inputs(k));
-        let out = self.step_node("structure", req)?;
-        self.coupling.beam =
-            Some(out.beam_state.ok_or_else(|| {
-                anyhow!("the structure node's reply to step {k} has no beam_state")
-            })?);
-        Ok(())
+        self.step_at_once(k, vec![("structure", req)])
     }
 
     /// Every node at once, each from the previous step's outputs.
@@ -918,38 +960,32 @@ impl Run<'_> {
             };
             requests.push((role, self.request(k, inputs)));
         }
-        let timeout = self.step_timeout;
-        let mut pending = Vec::new();
-        for (role, req) in requests {
-            let bytes = prost::Message::encode_to_vec(&req);
-            let p = self
-                .node(role)?
-                .remote
-                .send_encoded(Verb::Step, bytes.clone(), timeout)?;
-            self.record_bytes::<v1::StepRequest>(
-                role,
-                Verb::Step,
-                Direction::Request,
-                req.t,
-                &bytes,
-            )?;
-            pending.push((role, req, p));
+        self.step_at_once(k, requests)
+    }
+
+    /// Step the `requests`' nodes at once ([`Self::call_nodes`]) and keep their outputs.
+    fn step_at_once(
+        &mut self,
+        k: u64,
+        requests: Vec<(&'static str, v1::StepRequest)>,
+    ) -> Result<()> {
+        let roles: Vec<&'static str> = requests.iter().map(|(role, _)| *role).collect();
+        let outs = self.call_nodes(Verb::Step, requests)?;
+        for (role, out) in roles.into_iter().zip(outs) {
+            self.keep(k, role, out)?;
         }
-        for (role, req, p) in pending {
-            let reply = self
-                .node(role)?
-                .remote
-                .wait_with_bytes(p)
-                .with_context(|| format!("step {} (t = {} s)", req.step, req.t))?;
-            let out = self.accept(role, Verb::Step, &req, reply)?;
-            match role {
-                "aero" => self.coupling.aero = out,
-                "propeller" => self.coupling.propeller = out,
-                _ => {
-                    self.coupling.beam = Some(out.beam_state.ok_or_else(|| {
-                        anyhow!("the structure node's reply to step {k} has no beam_state")
-                    })?)
-                }
+        Ok(())
+    }
+
+    /// A node's step-k outputs become the coupling data.
+    fn keep(&mut self, k: u64, role: &str, out: v1::Exchange) -> Result<()> {
+        match role {
+            "aero" => self.coupling.aero = out,
+            "propeller" => self.coupling.propeller = out,
+            _ => {
+                self.coupling.beam = Some(out.beam_state.ok_or_else(|| {
+                    anyhow!("the structure node's reply to step {k} has no beam_state")
+                })?)
             }
         }
         Ok(())

@@ -8,7 +8,9 @@
 //! with `sleep_s = S` (stall: timeout tests), `exit_at_step = K` (die: fault tests),
 //! `panic_at_step = K` (a bug in a model: fault tests), `nan_at_step = K` (emit a NaN load:
 //! refusal tests), `step_sleep_s = S` (every step),
-//! `mismatch_nodes = N` (claim a wrong mesh size).
+//! `mismatch_nodes = N` (claim a wrong mesh size), `reads = ["beam_state", "vorticity"]`
+//! (declare these inputs instead of the role's own: a propeller that reads the lattice, as
+//! `ll-vvp` does, which Gauss–Seidel must step after the aero node).
 
 use schemas::component::{Component, ComponentError, StepOutput};
 use schemas::v1;
@@ -34,6 +36,8 @@ struct NullConfig {
     step_sleep_s: f64,
     /// Claim this many beam nodes whatever the structure has (interface-mismatch tests).
     mismatch_nodes: Option<u32>,
+    /// Declare these inputs instead of the role's own (unit-less, unshaped but `beam_state`).
+    reads: Option<Vec<String>>,
 }
 
 fn default_nodes() -> u32 {
@@ -167,6 +171,16 @@ impl Component for NullComponent {
                     "N",
                 )],
             ),
+        };
+        let inputs = match &self.cfg.reads {
+            Some(names) => names
+                .iter()
+                .map(|name| match name.as_str() {
+                    "beam_state" => var(name, vec![n, 3], v1::Frame::Body, "m"),
+                    _ => var(name, vec![], v1::Frame::Body, ""),
+                })
+                .collect(),
+            None => inputs,
         };
         v1::NodeDescription {
             role: self.role.clone(),

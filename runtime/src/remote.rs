@@ -211,6 +211,7 @@ impl RemoteNode {
                 replies: Replies::Step,
                 timeout,
                 started: Instant::now(),
+                spin: SPIN,
             });
         }
         let key = keys::node_verb(&self.run, &self.role, verb);
@@ -228,6 +229,7 @@ impl RemoteNode {
             replies: Replies::Query(replies),
             timeout,
             started: Instant::now(),
+            spin: SPIN,
         })
     }
 
@@ -274,7 +276,7 @@ impl RemoteNode {
         &mut self,
         pending: Pending,
     ) -> Result<(Rep, Vec<u8>), NodeError> {
-        let spin_until = Instant::now() + SPIN;
+        let spin_until = Instant::now() + pending.spin;
         loop {
             let replies = &self.steps.as_ref().expect("a step was sent").replies;
             match next_reply(replies, spin_until) {
@@ -326,7 +328,7 @@ impl RemoteNode {
             Replies::Query(r) => r,
         };
         let verb_name = pending.verb.as_str();
-        let spin_until = Instant::now() + SPIN;
+        let spin_until = Instant::now() + pending.spin;
         loop {
             match next_reply(replies, spin_until) {
                 Ok(Some(reply)) => {
@@ -421,6 +423,21 @@ pub struct Pending {
     replies: Replies,
     timeout: Duration,
     started: Instant,
+    /// How long the wait polls before it sleeps ([`SPIN`] unless [`Pending::without_spin`]).
+    spin: Duration,
+}
+
+impl Pending {
+    /// Wait for this reply asleep from the start: while other nodes also work on a request of
+    /// the coordinator's, a polling coordinator takes a vCPU they need. Measured with
+    /// `cargo bench -p coordinator --bench coupling` (2 vCPUs, three null nodes): Jacobi 306 and
+    /// 329 µs per step against 346 and 393 polling, Gauss–Seidel with aero and propeller at
+    /// once 409 and 377 against 427 and 517; with one request in flight polling wins (436 and
+    /// 496 against 533 and 479).
+    pub fn without_spin(mut self) -> Self {
+        self.spin = Duration::ZERO;
+        self
+    }
 }
 
 /// Where a request's reply comes from.

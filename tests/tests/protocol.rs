@@ -144,6 +144,66 @@ fn jacobi_runs_every_node_from_the_previous_step() {
     assert!(first_structure_request < first_aero_reply);
 }
 
+/// Gauss–Seidel steps the propeller after the aero node only when it reads the aero's output of
+/// the step (`vorticity`, as `ll-vvp` does): then its step-k request is sent after the aero's
+/// step-k reply and carries that reply's vorticity. A propeller that reads only the beam state
+/// (thrust only, and the null model) is stepped together with the aero node, its request sent
+/// before the aero's reply (docs/protocol.md §9.2).
+#[test]
+fn gauss_seidel_waits_for_the_aero_step_only_when_the_propeller_reads_it() {
+    let s = Scratch::new("gs-dependency");
+    let first = |rec: &Recording, topic: &str| {
+        rec.messages
+            .iter()
+            .position(|m| rec.topic(m) == topic)
+            .unwrap()
+    };
+    let together = run_null(&s, "together", NULL_CASE, &[]);
+    assert!(
+        first(&together, "propeller/step/request") < first(&together, "aero/step/reply"),
+        "a propeller that reads only the beam state waited for the aero step"
+    );
+    let reads = NULL_CASE.replace(
+        "[nodes.propeller]\nmodel = \"null\"\n",
+        "[nodes.propeller]\nmodel = \"null\"\n[nodes.propeller.config]\nreads = [\"beam_state\", \"vorticity\"]\n",
+    );
+    assert_ne!(reads, NULL_CASE);
+    let after = run_null(&s, "after", &reads, &[]);
+    // Within every step: aero request, aero reply, then the propeller's request.
+    let order: Vec<&str> = after
+        .messages
+        .iter()
+        .map(|m| after.topic(m))
+        .filter(|t| t.ends_with("/step/request") || t.ends_with("/step/reply"))
+        .collect();
+    assert_eq!(order.len(), 50 * 6);
+    for step in order.chunks(6) {
+        assert_eq!(
+            step,
+            [
+                "aero/step/request",
+                "aero/step/reply",
+                "propeller/step/request",
+                "propeller/step/reply",
+                "structure/step/request",
+                "structure/step/reply"
+            ]
+        );
+    }
+    let requests = after
+        .decode_all::<v1::StepRequest>("propeller/step/request")
+        .unwrap();
+    assert!(requests
+        .iter()
+        .all(|(_, r)| r.inputs.as_ref().unwrap().vorticity.is_some()));
+    let plain = together
+        .decode_all::<v1::StepRequest>("propeller/step/request")
+        .unwrap();
+    assert!(plain
+        .iter()
+        .all(|(_, r)| r.inputs.as_ref().unwrap().vorticity.is_none()));
+}
+
 #[test]
 fn two_runs_record_identical_payloads() {
     let s = Scratch::new("determinism-null");

@@ -112,3 +112,47 @@ fn standalone_node_programs_reproduce_the_built_in_nodes() {
     let _ = std::fs::remove_file(&case);
     assert!(comparable_payloads(&a) == comparable_payloads(&b));
 }
+
+/// The coordinator sends a node only the inputs its description lists (docs/protocol.md §9.1):
+/// strip theory gets the beam state and no particles, the thrust-only propeller the beam state
+/// and no lattice, the structure its loads and no beam state.
+#[test]
+fn each_node_is_sent_only_the_inputs_it_reads() {
+    use prost::Message;
+    let s = Scratch::new("quickstart-inputs");
+    let text = std::fs::read_to_string(quickstart()).unwrap();
+    let short = text.replace("t_end = 4.0", "t_end = 0.05");
+    assert_ne!(short, text);
+    // Beside the original, so the referenced propeller table resolves.
+    let case = workspace()
+        .join("cases")
+        .join(format!("inputs-test-{}.toml", std::process::id()));
+    std::fs::write(&case, short).unwrap();
+    let rec = run_case(&case, &s.path("inputs.mcap"));
+    let _ = std::fs::remove_file(&case);
+    let inputs = |role: &str| -> Vec<v1::Exchange> {
+        rec.on(&format!("{role}/step/request"))
+            .map(|m| {
+                v1::StepRequest::decode(m.data.as_slice())
+                    .unwrap()
+                    .inputs
+                    .unwrap()
+            })
+            .collect()
+    };
+    // 0.05 s at dt = 5 ms.
+    for (role, x) in [("aero", inputs("aero")), ("propeller", inputs("propeller"))] {
+        assert_eq!(x.len(), 10, "{role} step requests");
+        for e in &x {
+            assert!(e.beam_state.is_some(), "{role} is sent the beam state");
+            assert!(e.particles.is_none(), "{role} is sent particles");
+            assert!(e.vorticity.is_none(), "{role} is sent the vorticity");
+            assert!(e.loads.is_empty() && e.hub_loads.is_none());
+        }
+    }
+    for e in inputs("structure") {
+        assert!(e.beam_state.is_none() && e.vorticity.is_none() && e.particles.is_none());
+        // The aero loads and the propeller's.
+        assert_eq!(e.loads.len(), 2);
+    }
+}

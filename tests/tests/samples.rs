@@ -2,7 +2,9 @@
 //! every node bit for bit, and resumes. A change that breaks this must bump the
 //! protocol version (see recordings/samples/README.md).
 
+use prost::Message;
 use recordings::Recording;
+use schemas::v1;
 use slipstream_tests::{slipstream, stderr, workspace, Scratch};
 
 fn sample() -> std::path::PathBuf {
@@ -56,15 +58,45 @@ fn the_sample_recording_resumes_from_its_checkpoint() {
     assert!(o.status.success(), "{}", stderr(&o));
     let a = Recording::open(&sample()).unwrap();
     let b = Recording::open(&out).unwrap();
-    // The latest checkpoint is at step 200: steps 200..250 again, bit for bit.
-    let tail = |r: &Recording| -> Vec<(String, u64, Vec<u8>)> {
+    // The latest checkpoint is at step 200: steps 200..250 again, every reply bit for bit.
+    // The requests too, but for what the sample's coordinator sent and nobody read: the strip
+    // aero node the propeller's (empty) particle field, the thrust-only propeller the strip's
+    // (empty) lattice; a node is now sent only the inputs it lists (docs/protocol.md §9.1). Per
+    // topic: aero and propeller now step together, so their messages interleave differently.
+    let tail = |r: &Recording, topic: &str| -> Vec<(u64, Vec<u8>)> {
         slipstream_tests::comparable_payloads(r)
             .into_iter()
-            .filter(|(_, t, _)| *t >= 2_000_000_000)
+            .filter(|(tp, t, _)| *t >= 2_000_000_000 && tp == topic)
+            .map(|(_, t, bytes)| {
+                if !topic.ends_with("/step/request") {
+                    return (t, bytes);
+                }
+                let mut req = v1::StepRequest::decode(bytes.as_slice()).unwrap();
+                if let Some(x) = req.inputs.as_mut() {
+                    x.particles = None;
+                    x.vorticity = None;
+                }
+                (t, req.encode_to_vec())
+            })
             .collect()
     };
-    assert_eq!(tail(&b).len(), 50 * 3 * 2);
-    assert!(tail(&a) == tail(&b));
+    let mut messages = 0;
+    for role in ["structure", "aero", "propeller"] {
+        for side in ["request", "reply"] {
+            let topic = format!("{role}/step/{side}");
+            let (ta, tb) = (tail(&a, &topic), tail(&b, &topic));
+            assert_eq!(ta.len(), 50, "{topic}");
+            assert!(ta == tb, "{topic} differs after the resume");
+            messages += tb.len();
+        }
+    }
+    assert_eq!(messages, 50 * 3 * 2);
+    let resumed = b
+        .decode_all::<v1::StepRequest>("propeller/step/request")
+        .unwrap();
+    assert!(resumed
+        .iter()
+        .all(|(_, r)| r.inputs.as_ref().is_some_and(|x| x.vorticity.is_none())));
 }
 
 /// The identification reads the sample's loads and displacements. (Format check only:

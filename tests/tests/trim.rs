@@ -167,26 +167,61 @@ fn a_node_that_cannot_trim_is_named() {
     Recording::open(&out).expect("recording reads back");
 }
 
-/// The quickstart (linear-modal beam, strip theory, thrust-only propeller) trimmed: the lifting
-/// surfaces get no propeller particles during the trim (`[trim] slipstream = false`, the
-/// default) and do in the steps; the run from the trim starts at rest (no node faster than
-/// 1e-3 m/s after 5 steps: the quasi-steady strip loads are in equilibrium with the beam).
+/// The quickstart (linear-modal beam, thrust-only propeller) trimmed, with its strip theory
+/// swapped for the UVLM (4 chordwise panels, 10 wake rows), which reads the propellers'
+/// particles: the lattice gets none during the trim (`[trim] slipstream = false`, the default)
+/// and does in the steps. With strip theory, which reads no particles, the run from the trim
+/// starts at rest (no node faster than 1e-3 m/s after 5 steps: the quasi-steady strip loads
+/// are in equilibrium with the beam).
 #[test]
 fn the_trim_keeps_the_slipstream_off_the_wing_unless_asked() {
-    let s = Scratch::new("trim-quickstart");
-    let text = std::fs::read_to_string(workspace().join("cases/quickstart.toml"))
+    let quickstart = std::fs::read_to_string(workspace().join("cases/quickstart.toml"))
         .unwrap()
         .replace("t_end = 4.0", "t_end = 0.025")
         .replace(
             "[environment]",
             "[trim]\ntolerance_m = 1e-8\ntolerance_rad = 1e-8\n\n[environment]",
         );
+    let uvlm = quickstart
+        .replace(
+            "[nodes.aero]\nmodel = \"strip\"\n",
+            "[nodes.aero]\nmodel = \"uvlm\"\n[nodes.aero.config.uvlm]\nwake_rows = 10\n",
+        )
+        .replace(
+            "cd0 = 0.02\n",
+            "cd0 = 0.02\nchordwise_panels = 4\nspanwise_panels = 1\n",
+        );
+    assert_eq!(uvlm.matches("chordwise_panels").count(), 1);
+    let s = Scratch::new("trim-quickstart");
+    let rec = run_beside_quickstart(&uvlm, &s.path("uvlm.mcap"));
+    let trims: Vec<v1::StepRequest> = decode(&rec, "aero/trim/request");
+    assert!(trims.len() >= 2, "{} trim iterations", trims.len());
+    assert!(trims
+        .iter()
+        .all(|r| r.inputs.as_ref().unwrap().particles.is_none()));
+    let steps: Vec<v1::StepRequest> = decode(&rec, "aero/step/request");
+    assert_eq!(steps.len(), 5);
+    assert!(steps
+        .iter()
+        .all(|r| r.inputs.as_ref().unwrap().particles.is_some()));
+
+    let rec = run_beside_quickstart(&quickstart, &s.path("q.mcap"));
+    let steps: Vec<v1::StepRequest> = decode(&rec, "aero/step/request");
+    assert!(steps
+        .iter()
+        .all(|r| r.inputs.as_ref().unwrap().particles.is_none()));
+    let last = beam(step_replies(&rec, "structure").last().unwrap());
+    let speed = last.velocity.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(speed < 1e-3, "a node moves at {speed:e} m/s after the trim");
+}
+
+/// Run `text` as a case beside the quickstart (its files are relative to it).
+fn run_beside_quickstart(text: &str, out: &std::path::Path) -> Recording {
     let case = workspace()
         .join("cases")
         .join(format!("trim-test-{}.toml", std::process::id()));
-    std::fs::write(&case, &text).unwrap();
-    // The case sits beside the quickstart (its files are relative to it): removed however the
-    // test ends.
+    std::fs::write(&case, text).unwrap();
+    // Removed however the test ends.
     struct Remove(std::path::PathBuf);
     impl Drop for Remove {
         fn drop(&mut self) {
@@ -194,17 +229,5 @@ fn the_trim_keeps_the_slipstream_off_the_wing_unless_asked() {
         }
     }
     let _remove = Remove(case.clone());
-    let rec = run_case(&case, &s.path("q.mcap"));
-    let trims: Vec<v1::StepRequest> = decode(&rec, "aero/trim/request");
-    assert!(trims.len() >= 2, "{} trim iterations", trims.len());
-    assert!(trims
-        .iter()
-        .all(|r| r.inputs.as_ref().unwrap().particles.is_none()));
-    let steps: Vec<v1::StepRequest> = decode(&rec, "aero/step/request");
-    assert!(steps
-        .iter()
-        .all(|r| r.inputs.as_ref().unwrap().particles.is_some()));
-    let last = beam(step_replies(&rec, "structure").last().unwrap());
-    let speed = last.velocity.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    assert!(speed < 1e-3, "a node moves at {speed:e} m/s after the trim");
+    run_case(&case, out)
 }
