@@ -192,13 +192,31 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(report.contains("< ζ < 0.25 below 5 Hz."), "{report}");
     run_study();
+    let with_recordings = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     // A run whose recording was removed (they are large) stays done: its modes stay in the
-    // report and the flutter speeds are still interpolated.
+    // report and the flutter speeds are still interpolated; its histories were kept beside it
+    // (history.json), so the report still has its tip's decay, trim and plots, and differs
+    // from the one written with the recording only in the recording's size.
     std::fs::remove_file(runs.join("u22.thrust/recording.mcap")).unwrap();
     let pruned = run_study();
     assert!(pruned.contains("0 runs to do, 4 kept"), "{pruned}");
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(report.contains("| not kept |"), "{report}");
+    assert!(!report.contains("recordings were not kept"), "{report}");
+    let differing: Vec<(&str, &str)> = with_recordings
+        .lines()
+        .zip(report.lines())
+        .filter(|(a, b)| a != b)
+        .collect();
+    assert!(
+        differing.len() == 1 && differing[0].1.starts_with("| u22.thrust |"),
+        "{differing:?}"
+    );
+    assert_eq!(with_recordings.lines().count(), report.lines().count());
+    // Without either, the report says which runs it has no histories of.
+    std::fs::remove_file(runs.join("u22.thrust/history.json")).unwrap();
+    run_study();
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(
         report.contains("(their recordings were not kept): u22.thrust."),
         "{report}"

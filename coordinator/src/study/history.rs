@@ -5,10 +5,11 @@ use anyhow::{bail, Context, Result};
 use nalgebra::{Quaternion, UnitQuaternion};
 use recordings::Recording;
 use schemas::v1;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Histories of a run.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct History {
     /// Time of each structural state, s (the structure's step k returns the state at t_{k+1}).
     pub t: Vec<f64>,
@@ -26,7 +27,7 @@ pub struct History {
 }
 
 /// The static aeroelastic trim of a run: the last trim iteration's state of the probe node.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Trim {
     pub iterations: usize,
     pub dz: f64,
@@ -50,6 +51,61 @@ pub fn twist_deg(q: [f64; 4], q0: [f64; 4]) -> f64 {
     let unit =
         |[w, x, y, z]: [f64; 4]| UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
     (unit(q) * unit(q0).inverse()).scaled_axis().y.to_degrees()
+}
+
+/// A run's histories as kept beside its recording (`history.json`): the report keeps its
+/// plots, trim and decay once the recording, gigabytes at the full settings, is removed.
+#[derive(Serialize, Deserialize)]
+struct Kept {
+    probe_node: u32,
+    history: History,
+}
+
+/// The histories of `probe` of the run whose recording is `recording` (coupling step `dt`),
+/// kept in `kept`: read from `kept` when it is of the same probe node and not older than the
+/// recording (or the recording is gone), else read from the recording and written to `kept`.
+/// None without either.
+pub fn kept_history(recording: &Path, kept: &Path, probe: u32, dt: f64) -> Option<Result<History>> {
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let from_kept = || -> Result<Kept> {
+        let text = std::fs::read_to_string(kept)
+            .with_context(|| format!("cannot read {}", kept.display()))?;
+        serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a run's histories", kept.display()))
+    };
+    let (rec_time, kept_time) = (modified(recording), modified(kept));
+    match (rec_time, kept_time) {
+        (None, None) => None,
+        (None, Some(_)) => Some(from_kept().and_then(|k| {
+            if k.probe_node == probe {
+                Ok(k.history)
+            } else {
+                bail!(
+                    "{} has the histories of node {}, the study asks for node {probe}, and the recording is gone",
+                    kept.display(),
+                    k.probe_node
+                )
+            }
+        })),
+        (Some(r), k) => {
+            if k.is_some_and(|k| k >= r) {
+                if let Ok(k) = from_kept().map_err(|e| tracing::warn!("{e:#}")) {
+                    if k.probe_node == probe {
+                        return Some(Ok(k.history));
+                    }
+                }
+            }
+            Some(history(recording, probe, dt).and_then(|h| {
+                let k = Kept {
+                    probe_node: probe,
+                    history: h,
+                };
+                std::fs::write(kept, serde_json::to_vec(&k)?)
+                    .with_context(|| format!("cannot write {}", kept.display()))?;
+                Ok(k.history)
+            }))
+        }
+    }
 }
 
 /// Read the histories of `probe` from the recording at `path`, whose coupling step is `dt`.

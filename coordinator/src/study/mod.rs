@@ -44,7 +44,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-pub use history::{history, History};
+pub use history::{history, kept_history, History};
 
 /// The study file.
 #[derive(Debug, Clone, Deserialize)]
@@ -482,6 +482,10 @@ impl RunOutcome {
     pub fn identify_json(&self) -> PathBuf {
         self.dir.join("identify.json")
     }
+    /// The probe node's histories, read from the recording once ([`kept_history`]).
+    pub fn history_json(&self) -> PathBuf {
+        self.dir.join("history.json")
+    }
     /// `slipstream replay --node propeller --json` of the recording.
     pub fn replay_json(&self) -> PathBuf {
         self.dir.join("replay-propeller.json")
@@ -589,6 +593,8 @@ pub fn run(study_path: &Path, opts: &StudyOptions) -> Result<PathBuf> {
             }
             let log = std::fs::File::create(o.dir.join("run.log"))
                 .with_context(|| format!("cannot write {}", o.dir.join("run.log").display()))?;
+            // A rerun's histories are its new recording's.
+            let _ = std::fs::remove_file(o.history_json());
             // The run is made by this binary (current_exe).
             std::fs::write(o.dir.join("commit"), format!("{}\n", crate::COMMIT))
                 .with_context(|| format!("cannot write {}", o.dir.join("commit").display()))?;

@@ -1,6 +1,6 @@
 //! `DIR/report.md` of a study, with its SVG plots under `DIR/plots/`.
 
-use super::{history, History, RunOutcome, StudyFile, StudyOptions};
+use super::{history, kept_history, History, RunOutcome, StudyFile, StudyOptions};
 use anyhow::{anyhow, Context, Result};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
@@ -308,10 +308,7 @@ pub fn write(
     let data: Vec<RunData> = outcomes
         .iter()
         .map(|o| {
-            let hist = o
-                .recording()
-                .exists()
-                .then(|| history(&o.recording(), s.probe_node, o.run.dt));
+            let hist = kept_history(&o.recording(), &o.history_json(), s.probe_node, o.run.dt);
             let (hist, herr) = match hist {
                 Some(Ok(h)) => (Some(h), None),
                 Some(Err(e)) => (None, Some(format!("{e:#}"))),
