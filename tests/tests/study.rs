@@ -108,6 +108,15 @@ fn a_study_runs_identifies_and_reports_its_matrix() {
         tip_zeta.len() == 2 && tip_zeta.iter().all(|z| *z < 0.0),
         "{tip_mode:?}"
     );
+    // Each run's identified modes come with the model's fits to its record, which on this
+    // wing's step responses are well above 0 % on the first (largest) POD coefficient.
+    let first_fits: Vec<f64> = report
+        .lines()
+        .filter(|l| l.starts_with("- **u"))
+        .filter_map(|l| l.split(" (fit ").nth(1)?.split(',').next()?.parse().ok())
+        .collect();
+    assert_eq!(first_fits.len(), 4, "{report}");
+    assert!(first_fits.iter().all(|f| *f > 50.0), "{first_fits:?}");
     // Every run's propeller node replays bit for bit (issue 8), said in the runs table.
     assert_eq!(
         report.matches("| bit for bit (700 steps) |").count(),

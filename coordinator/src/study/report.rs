@@ -24,8 +24,9 @@ pub struct IdMode {
 /// ζ = +0.086, and a 52 Hz mode (0.3 %); every other mode there was above 8 %.
 pub const OBSERVED: f64 = 0.05;
 
-/// Modes from `slipstream identify --json`.
-pub fn modes(path: &Path) -> Result<Vec<IdMode>> {
+/// Modes from `slipstream identify --json`, and the fit of each identified output
+/// (100·(1 − NRMSE), %, in output order; empty where the file has none).
+pub fn modes(path: &Path) -> Result<(Vec<IdMode>, Vec<f64>)> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let v: serde_json::Value =
@@ -33,7 +34,7 @@ pub fn modes(path: &Path) -> Result<Vec<IdMode>> {
     let arr = v["modes"]
         .as_array()
         .ok_or_else(|| anyhow!("{}: no `modes`", path.display()))?;
-    Ok(arr
+    let modes = arr
         .iter()
         .filter_map(|m| {
             Some(IdMode {
@@ -43,7 +44,21 @@ pub fn modes(path: &Path) -> Result<Vec<IdMode>> {
                 output_norm: m["output_norm"].as_f64(),
             })
         })
-        .collect())
+        .collect();
+    let fits = v["identification"]["fits"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|f| f["fit_percent"].as_f64()).collect())
+        .unwrap_or_default();
+    Ok((modes, fits))
+}
+
+/// A fit in %: one decimal, or in exponent form where a diverging model put it far below 0.
+fn fit_text(f: f64) -> String {
+    if f.abs() < 1e4 {
+        format!("{f:.1}")
+    } else {
+        format!("{f:.1e}")
+    }
 }
 
 /// Where the least damping ratio crosses zero, going up in speed: linear interpolation between
@@ -77,6 +92,8 @@ struct RunData<'a> {
     /// Extrema of the tip's vertical displacement after the perturbation ([`tip_extrema`]).
     tip: Vec<(f64, f64, bool)>,
     modes: Vec<IdMode>,
+    /// The identified model's fit to each output, % ([`modes`]).
+    fits: Vec<f64>,
     err: Option<String>,
 }
 
@@ -314,10 +331,10 @@ pub fn write(
                 Some(Err(e)) => (None, Some(format!("{e:#}"))),
                 None => (None, None),
             };
-            let (modes, merr) = match modes(&o.identify_json()) {
+            let ((modes, fits), merr) = match modes(&o.identify_json()) {
                 Ok(m) => (m, None),
-                Err(e) if o.error.is_none() => (vec![], Some(format!("{e:#}"))),
-                Err(_) => (vec![], None),
+                Err(e) if o.error.is_none() => ((vec![], vec![]), Some(format!("{e:#}"))),
+                Err(_) => ((vec![], vec![]), None),
             };
             let t0 = o.run.perturbation_start.unwrap_or(s.identify.start);
             let tip = hist.as_ref().map_or(vec![], |h| tip_extrema(h, t0));
@@ -326,6 +343,7 @@ pub fn write(
                 hist,
                 tip,
                 modes,
+                fits,
                 err: o.error.clone().or(herr).or(merr),
             }
         })
@@ -509,7 +527,10 @@ pub fn write(
     writeln!(r, "\n## Identified modes\n")?;
     writeln!(
         r,
-        "Frequency (Hz) and damping ratio ζ of each identified mode, lowest frequency first.\n"
+        "Frequency (Hz) and damping ratio ζ of each identified mode, lowest frequency first; then \
+         the fit of the identified model's simulated outputs to the record, 100·(1 − NRMSE) per \
+         output. A fit below 0 % (further from the record than its mean) means the model does not \
+         describe the record and its modes are doubtful.\n"
     )?;
     for d in &data {
         let mut m = d.modes.clone();
@@ -518,9 +539,23 @@ pub fn write(
             .iter()
             .map(|x| format!("{:.3} Hz, ζ = {:+.4}", x.frequency_hz, x.damping_ratio))
             .collect();
+        let fits = &d.fits;
+        let fit = if fits.is_empty() {
+            String::new()
+        } else {
+            let poor = fits.iter().any(|f| f.is_nan() || *f < 0.0);
+            format!(
+                " (fit {} %{})",
+                fits.iter()
+                    .map(|f| fit_text(*f))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                if poor { ": below 0, doubtful" } else { "" }
+            )
+        };
         writeln!(
             r,
-            "- **{}**: {}",
+            "- **{}**: {}{fit}",
             d.o.run.name,
             if list.is_empty() {
                 "none".to_string()
