@@ -93,6 +93,25 @@ pub fn run_case(case: &Path, out: &Path) -> Recording {
     Recording::open(out).expect("recording reads back")
 }
 
+/// `run_case` of `text` written as `cases/NAME-PID.toml`, beside the quickstart, so that the
+/// files it references resolve as the quickstart's do; the case file is removed however the run
+/// ends.
+pub fn run_beside_quickstart(name: &str, text: &str, out: &Path) -> Recording {
+    struct Remove(PathBuf);
+    impl Drop for Remove {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+    let case = Remove(
+        workspace()
+            .join("cases")
+            .join(format!("{name}-{}.toml", std::process::id())),
+    );
+    std::fs::write(&case.0, text).unwrap();
+    run_case(&case.0, out)
+}
+
 /// stderr as text.
 pub fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()

@@ -2,7 +2,9 @@
 //! processes over Zenoh.
 
 use schemas::v1;
-use slipstream_tests::{comparable_payloads, run_case, step_replies, workspace, Scratch};
+use slipstream_tests::{
+    comparable_payloads, run_beside_quickstart, run_case, step_replies, workspace, Scratch,
+};
 
 fn quickstart() -> std::path::PathBuf {
     workspace().join("cases/quickstart.toml")
@@ -102,14 +104,8 @@ fn standalone_node_programs_reproduce_the_built_in_nodes() {
             "[nodes.propeller]\ncommand = [\"propeller-node\"]\nmodel",
         );
     assert_eq!(swapped.matches("command = ").count(), 3);
-    // Same directory as the original, so the referenced propeller table resolves.
-    let case = workspace()
-        .join("cases")
-        .join(format!("swap-test-{}.toml", std::process::id()));
-    std::fs::write(&case, swapped).unwrap();
     let a = run_case(&quickstart(), &s.path("builtin.mcap"));
-    let b = run_case(&case, &s.path("standalone.mcap"));
-    let _ = std::fs::remove_file(&case);
+    let b = run_beside_quickstart("swap-test", &swapped, &s.path("standalone.mcap"));
     assert!(comparable_payloads(&a) == comparable_payloads(&b));
 }
 
@@ -123,13 +119,7 @@ fn each_node_is_sent_only_the_inputs_it_reads() {
     let text = std::fs::read_to_string(quickstart()).unwrap();
     let short = text.replace("t_end = 4.0", "t_end = 0.05");
     assert_ne!(short, text);
-    // Beside the original, so the referenced propeller table resolves.
-    let case = workspace()
-        .join("cases")
-        .join(format!("inputs-test-{}.toml", std::process::id()));
-    std::fs::write(&case, short).unwrap();
-    let rec = run_case(&case, &s.path("inputs.mcap"));
-    let _ = std::fs::remove_file(&case);
+    let rec = run_beside_quickstart("inputs-test", &short, &s.path("inputs.mcap"));
     let inputs = |role: &str| -> Vec<v1::Exchange> {
         rec.on(&format!("{role}/step/request"))
             .map(|m| {

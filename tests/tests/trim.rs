@@ -5,7 +5,9 @@
 use prost::Message;
 use recordings::Recording;
 use schemas::v1;
-use slipstream_tests::{run_case, slipstream, stderr, step_replies, workspace, Scratch};
+use slipstream_tests::{
+    run_beside_quickstart, run_case, slipstream, stderr, step_replies, workspace, Scratch,
+};
 
 /// Nose-up twist (rad) of node `i`: the rotation about body y between two orientations.
 fn twist(b: &v1::BeamState, b0: &v1::BeamState, i: usize) -> f64 {
@@ -193,7 +195,7 @@ fn the_trim_keeps_the_slipstream_off_the_wing_unless_asked() {
         );
     assert_eq!(uvlm.matches("chordwise_panels").count(), 1);
     let s = Scratch::new("trim-quickstart");
-    let rec = run_beside_quickstart(&uvlm, &s.path("uvlm.mcap"));
+    let rec = run_beside_quickstart("trim-test", &uvlm, &s.path("uvlm.mcap"));
     let trims: Vec<v1::StepRequest> = decode(&rec, "aero/trim/request");
     assert!(trims.len() >= 2, "{} trim iterations", trims.len());
     assert!(trims
@@ -205,7 +207,7 @@ fn the_trim_keeps_the_slipstream_off_the_wing_unless_asked() {
         .iter()
         .all(|r| r.inputs.as_ref().unwrap().particles.is_some()));
 
-    let rec = run_beside_quickstart(&quickstart, &s.path("q.mcap"));
+    let rec = run_beside_quickstart("trim-test", &quickstart, &s.path("q.mcap"));
     let steps: Vec<v1::StepRequest> = decode(&rec, "aero/step/request");
     assert!(steps
         .iter()
@@ -213,21 +215,4 @@ fn the_trim_keeps_the_slipstream_off_the_wing_unless_asked() {
     let last = beam(step_replies(&rec, "structure").last().unwrap());
     let speed = last.velocity.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(speed < 1e-3, "a node moves at {speed:e} m/s after the trim");
-}
-
-/// Run `text` as a case beside the quickstart (its files are relative to it).
-fn run_beside_quickstart(text: &str, out: &std::path::Path) -> Recording {
-    let case = workspace()
-        .join("cases")
-        .join(format!("trim-test-{}.toml", std::process::id()));
-    std::fs::write(&case, text).unwrap();
-    // Removed however the test ends.
-    struct Remove(std::path::PathBuf);
-    impl Drop for Remove {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_file(&self.0);
-        }
-    }
-    let _remove = Remove(case.clone());
-    run_case(&case, out)
 }
