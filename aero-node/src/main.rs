@@ -164,6 +164,7 @@ fn unsteady(case: &std::path::Path, out: &std::path::Path) -> anyhow::Result<()>
             beam_state: Some(c.geometry.to_wire()),
             ..Default::default()
         }),
+        lockstep: false,
     };
     let mut comp = Factory
         .configure(&req)

@@ -92,12 +92,7 @@ fn in_process(case: &LoadedCase, out: &Path) -> f64 {
     ];
     let mut servers: Vec<NodeServer> = factories
         .iter()
-        .map(|f| NodeServer {
-            run: "inproc".into(),
-            role: schemas::component::ComponentFactory::role(f),
-            factory: f,
-            component: None,
-        })
+        .map(|f| NodeServer::new("inproc", schemas::component::ComponentFactory::role(f), f))
         .collect();
     let mut rec = recordings::Recorder::create(out).expect("recording");
     let mut beam = None;

@@ -543,6 +543,7 @@ impl Run<'_> {
                 freestream: env.freestream.to_vec(),
                 air_density: env.air_density,
                 initial_inputs: (role != "structure").then(|| initial.clone()),
+                lockstep: true,
             };
             self.record(role, Verb::Configure, Direction::Request, run.t0, &req)?;
             let reply: v1::ConfigureReply =

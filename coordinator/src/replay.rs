@@ -386,6 +386,8 @@ fn drive(
         );
     }
     creq.run_id = run_id.into();
+    // Several steps go out before their replies come back.
+    creq.lockstep = false;
     let reply: v1::ConfigureReply = node.call(Verb::Configure, &creq, timeout)?;
     if status(reply.status) != v1::Status::Ok {
         bail!(

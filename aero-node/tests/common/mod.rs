@@ -44,6 +44,7 @@ pub fn configure_request(
             beam_state: Some(beam.clone()),
             ..Default::default()
         }),
+        lockstep: false,
     }
 }
 

@@ -84,6 +84,7 @@ pub fn request(
             beam_state: Some(bs),
             ..Default::default()
         }),
+        lockstep: false,
     }
 }
 
