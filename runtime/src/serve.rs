@@ -132,7 +132,11 @@ pub fn serve(args: &ServeArgs, factory: &'static dyn ComponentFactory) -> Result
                 false
             }
             Incoming::Failed(why) => anyhow::bail!("{why}"),
-            Incoming::Query(query) => answer_query(&mut node, &query)?,
+            Incoming::Query(query) => {
+                // A configure may have changed `lockstep`: the next step is measured afresh.
+                quick.fast.store(false, Ordering::SeqCst);
+                answer_query(&mut node, &query)?
+            }
         };
         quick.queued.fetch_sub(1, Ordering::SeqCst);
         if done {
