@@ -28,6 +28,11 @@
 //! [preset.coarse]              # `--preset coarse`: applied to every run
 //! description = "..."
 //! set = { "nodes.aero.config.uvlm.wake_rows" = 40 }
+//!
+//! [preset.coarse-short]        # starts from `coarse`; its own values take precedence
+//! extends = "coarse"
+//! description = "..."
+//! set = { "run.t_end" = 2.0 }
 //! ```
 //!
 //! `set` keys are dotted paths into the case; a `*` component applies to every element of an
@@ -150,6 +155,10 @@ pub struct Modelling {
 pub struct Preset {
     /// What the preset changes and why (quoted in the report).
     pub description: String,
+    /// Another preset this one starts from: its `set`, its modellings' `set` and its `identify`,
+    /// each value of this one's taking precedence (resolved when the study file is read).
+    #[serde(default)]
+    pub extends: Option<String>,
     #[serde(default)]
     pub set: toml::Table,
     /// Values set only in the runs of one modelling (e.g. a setting only its model has):
@@ -159,6 +168,51 @@ pub struct Preset {
     /// Replaces `[study] identify` (a preset that moves the perturbation moves the window).
     #[serde(default)]
     pub identify: Option<IdentifySettings>,
+}
+
+/// The presets with every `extends` resolved: a preset's values laid over its parent's.
+fn resolve_extends(presets: &BTreeMap<String, Preset>) -> Result<BTreeMap<String, Preset>> {
+    fn resolved(
+        name: &str,
+        presets: &BTreeMap<String, Preset>,
+        seen: &mut Vec<String>,
+    ) -> Result<Preset> {
+        let p = &presets[name];
+        let Some(parent) = &p.extends else {
+            return Ok(p.clone());
+        };
+        if seen.iter().any(|n| n == name) {
+            bail!(
+                "[preset.{name}] extends itself (through {})",
+                seen.join(" -> ")
+            );
+        }
+        if !presets.contains_key(parent) {
+            bail!("[preset.{name}] extends `{parent}`, which the study does not have");
+        }
+        seen.push(name.to_string());
+        let mut out = resolved(parent, presets, seen)?;
+        out.description = p.description.clone();
+        out.extends = None;
+        out.set.extend(p.set.clone());
+        for (m, part) in &p.modelling {
+            out.modelling
+                .entry(m.clone())
+                .or_insert_with(|| PresetPart {
+                    set: toml::Table::new(),
+                })
+                .set
+                .extend(part.set.clone());
+        }
+        if p.identify.is_some() {
+            out.identify = p.identify.clone();
+        }
+        Ok(out)
+    }
+    presets
+        .keys()
+        .map(|name| Ok((name.clone(), resolved(name, presets, &mut Vec::new())?)))
+        .collect()
 }
 
 /// The part of a preset that applies to one modelling.
@@ -221,6 +275,9 @@ impl StudyFile {
         if s.study.parallel == 0 {
             bail!("{}: [study] parallel must be at least 1", path.display());
         }
+        let mut s = s;
+        s.preset =
+            resolve_extends(&s.preset).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         for (name, p) in &s.preset {
             if let Some(n) = p
                 .modelling
@@ -867,6 +924,48 @@ fn identify(exe: &Path, o: &RunOutcome, s: &IdentifySettings) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_preset_extends_another_value_by_value() {
+        let s: StudyFile = toml::from_str(
+            r#"
+[study]
+base = "b.toml"
+probe_node = 0
+identify = { start = 1.0, pod = 2, order = 4 }
+[[condition]]
+name = "c"
+speed = 1.0
+[[modelling]]
+name = "m"
+[preset.quick]
+description = "q"
+set = { "run.t_end" = 2.5, "a.b" = 1 }
+identify = { start = 0.4, pod = 4, order = 18 }
+modelling.m.set = { "x.y" = 3 }
+[preset.small]
+extends = "quick"
+description = "s"
+set = { "a.b" = 2, "p.f" = 0.1 }
+"#,
+        )
+        .unwrap();
+        let r = resolve_extends(&s.preset).unwrap();
+        let small = &r["small"];
+        assert_eq!(small.description, "s");
+        assert_eq!(small.set["run.t_end"].as_float(), Some(2.5));
+        assert_eq!(small.set["a.b"].as_integer(), Some(2));
+        assert_eq!(small.set["p.f"].as_float(), Some(0.1));
+        assert_eq!(small.modelling["m"].set["x.y"].as_integer(), Some(3));
+        assert_eq!(small.identify.as_ref().map(|i| i.start), Some(0.4));
+        let mut looped = s.preset.clone();
+        looped.get_mut("quick").unwrap().extends = Some("small".into());
+        let e = resolve_extends(&looped).unwrap_err().to_string();
+        assert!(e.contains("extends itself"), "{e}");
+        looped.get_mut("quick").unwrap().extends = Some("none".into());
+        let e = resolve_extends(&looped).unwrap_err().to_string();
+        assert!(e.contains("`none`, which the study does not have"), "{e}");
+    }
 
     #[test]
     fn dotted_paths_set_values_and_every_array_element() {
