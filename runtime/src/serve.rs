@@ -13,6 +13,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use zenoh::bytes::ZBytes;
 use zenoh::qos::CongestionControl;
 use zenoh::query::Query;
 use zenoh::sample::{Sample, SampleKind};
@@ -79,7 +80,7 @@ pub fn serve(args: &ServeArgs, factory: &'static dyn ComponentFactory) -> Result
         session
             .declare_subscriber(keys::step_request(run, role))
             .callback(move |s| {
-                let handed = match quick.answer(&server, &s.payload().to_bytes()) {
+                let handed = match quick.answer(&server, s.payload()) {
                     Quick::Publish(bytes) => match replies.put(bytes).wait() {
                         Ok(()) => return,
                         Err(e) => Incoming::Failed(format!("publishing a step reply: {e}")),
@@ -114,21 +115,21 @@ pub fn serve(args: &ServeArgs, factory: &'static dyn ComponentFactory) -> Result
         // Held until the reply is out and the item counted done, so that the callback
         // answers no later step before this one's reply.
         let mut node = server.lock().unwrap_or_else(|p| p.into_inner());
+        let publish = |bytes: Vec<u8>| {
+            step_replies
+                .put(bytes)
+                .wait()
+                .map_err(|e| anyhow::anyhow!("publishing a step reply: {e}"))
+        };
         let done = match item {
             Incoming::Step(sample) => {
                 let (bytes, fast) = node.timed_step(&sample.payload().to_bytes());
-                step_replies
-                    .put(bytes)
-                    .wait()
-                    .map_err(|e| anyhow::anyhow!("publishing a step reply: {e}"))?;
+                publish(bytes)?;
                 quick.fast.store(fast, Ordering::SeqCst);
                 false
             }
             Incoming::Reply(bytes) => {
-                step_replies
-                    .put(bytes)
-                    .wait()
-                    .map_err(|e| anyhow::anyhow!("publishing a step reply: {e}"))?;
+                publish(bytes)?;
                 false
             }
             Incoming::Failed(why) => anyhow::bail!("{why}"),
@@ -213,8 +214,9 @@ struct QuickSteps {
 impl QuickSteps {
     /// Answer `request` here and now if that is safe ([`Quick::Publish`]); otherwise the main
     /// thread answers it, and measures it for the next one ([`Quick::Hand`]).
-    fn answer(&self, server: &Mutex<NodeServer<'_>>, request: &[u8]) -> Quick {
-        if !self.fast.load(Ordering::SeqCst) || self.queued.load(Ordering::SeqCst) > 0 {
+    /// The payload is read only then: a handed-over megabyte request is not copied here too.
+    fn answer(&self, server: &Mutex<NodeServer<'_>>, request: &ZBytes) -> Quick {
+        if !self.fast.load(Ordering::SeqCst) {
             return Quick::Hand;
         }
         // The main thread holds the lock while it answers and counts its item done before it
@@ -225,7 +227,7 @@ impl QuickSteps {
         if self.queued.load(Ordering::SeqCst) > 0 {
             return Quick::Hand;
         }
-        let (bytes, fast) = node.timed_step(request);
+        let (bytes, fast) = node.timed_step(&request.to_bytes());
         self.fast.store(fast, Ordering::SeqCst);
         if bytes.len() > QUICK_REPLY {
             Quick::Computed(bytes)
@@ -546,15 +548,17 @@ mod tests {
         Mutex::new(server)
     }
 
-    fn step(k: u64) -> Vec<u8> {
-        v1::StepRequest {
-            run_id: "t".into(),
-            step: k,
-            t: k as f64 * 0.001,
-            dt: 0.001,
-            ..Default::default()
-        }
-        .encode_to_vec()
+    fn step(k: u64) -> ZBytes {
+        ZBytes::from(
+            v1::StepRequest {
+                run_id: "t".into(),
+                step: k,
+                t: k as f64 * 0.001,
+                dt: 0.001,
+                ..Default::default()
+            }
+            .encode_to_vec(),
+        )
     }
 
     fn step_of(reply: &[u8]) -> u64 {
@@ -570,7 +574,7 @@ mod tests {
         let server = configured("", true);
         let quick = QuickSteps::default();
         assert!(matches!(quick.answer(&server, &step(0)), Quick::Hand));
-        let (bytes, _) = server.lock().unwrap().timed_step(&step(0));
+        let (bytes, _) = server.lock().unwrap().timed_step(&step(0).to_bytes());
         assert_eq!(step_of(&bytes), 0);
         // (A null step of 17 nodes takes microseconds, but a loaded machine may stall it.)
         quick.fast.store(true, Ordering::SeqCst);
@@ -592,10 +596,13 @@ mod tests {
     /// after a slow one.
     #[test]
     fn slow_steps_and_replays_go_to_the_main_thread() {
-        let (_, fast) = configured("", false).lock().unwrap().timed_step(&step(0));
+        let (_, fast) = configured("", false)
+            .lock()
+            .unwrap()
+            .timed_step(&step(0).to_bytes());
         assert!(!fast, "not lockstep");
         let slow = configured("step_sleep_s = 0.002", true);
-        let (bytes, fast) = slow.lock().unwrap().timed_step(&step(0));
+        let (bytes, fast) = slow.lock().unwrap().timed_step(&step(0).to_bytes());
         assert_eq!(step_of(&bytes), 0);
         assert!(!fast, "a step of 2 ms is over the 1 ms of QUICK_STEP");
     }
