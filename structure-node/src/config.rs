@@ -153,6 +153,10 @@ pub struct StructureConfig {
     /// The seed paper uses 0.005 s. Default 0 (undamped).
     #[serde(default)]
     pub damping_beta: f64,
+    /// Heavier damping over the first part of a run, so that a coupled run settles into its
+    /// equilibrium before a perturbation. Default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settling: Option<Settling>,
     /// Number of modes kept by modal solutions (`linear-modal` integration, `modal` driver). Default 10.
     #[serde(default = "default_modes")]
     pub modes: usize,
@@ -182,7 +186,53 @@ impl StructureConfig {
         if self.modes == 0 {
             return Err(ConfigError::Invalid("modes = 0 (needs at least 1)".into()));
         }
+        if let Some(s) = &self.settling {
+            if !(s.until.is_finite() && s.until >= 0.0) {
+                return Err(ConfigError::Invalid(format!(
+                    "settling.until = {} (must be finite and non-negative, s)",
+                    s.until
+                )));
+            }
+            if !(s.damping_beta.is_finite() && s.damping_beta >= 0.0) {
+                return Err(ConfigError::Invalid(format!(
+                    "settling.damping_beta = {} (must be finite and non-negative, s)",
+                    s.damping_beta
+                )));
+            }
+        }
         Ok(())
+    }
+
+    /// The damping coefficient β of the step that ends at `t_end`.
+    pub fn damping_at(&self, t_end: f64) -> f64 {
+        Settling::beta(self.settling.as_ref(), self.damping_beta, t_end)
+    }
+}
+
+/// A settling phase: the steps that end at or before `until` (simulation time, s) are damped
+/// with `damping_beta` (s, stiffness-proportional as the model's own) instead of the model's
+/// β. It is dynamic relaxation: a coupled run starts from a trim that leaves some load out
+/// (the slipstream's on the wing), and its lightly damped wing would otherwise still be
+/// oscillating when the perturbation comes. With β the first aeroelastic mode ω₁ decays at
+/// ζ₁·ω₁ = β·ω₁²/2 and the overdamped modes at about 1/β; the two rates are equal at
+/// β = √2/ω₁.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settling {
+    /// End of the phase, s of simulation time.
+    pub until: f64,
+    /// Stiffness-proportional damping coefficient during the phase, s.
+    pub damping_beta: f64,
+}
+
+impl Settling {
+    /// β of the step ending at `t_end`: the settling phase's up to its end (to a nanosecond,
+    /// so that a step ending at `until` by round-off still counts), `nominal` after it.
+    pub fn beta(settling: Option<&Settling>, nominal: f64, t_end: f64) -> f64 {
+        match settling {
+            Some(s) if t_end <= s.until + 1e-9 => s.damping_beta,
+            _ => nominal,
+        }
     }
 }
 

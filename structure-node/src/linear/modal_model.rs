@@ -13,7 +13,7 @@
 //! velocities, accelerations, angular velocities θ̇ and accelerations θ̈.
 
 use super::assembly::LinearBeam;
-use crate::config::{BeamModel, StructureConfig};
+use crate::config::{BeamModel, Settling, StructureConfig};
 use crate::wire::{self, NodalLoad};
 use nalgebra::{UnitQuaternion, Vector3};
 use schemas::component::{Component, ComponentError, StepOutput};
@@ -100,8 +100,10 @@ pub struct LinearModal {
     model: BeamModel,
     /// ω_i, rad/s.
     omega: Vec<f64>,
-    /// ζ_i = β·ω_i/2.
-    zeta: Vec<f64>,
+    /// β, s: ζ_i = β·ω_i/2.
+    damping_beta: f64,
+    /// A heavier β over the first part of a run.
+    settling: Option<Settling>,
     /// Mass-normalised shapes over 6n DOFs.
     shapes: Vec<Vec<f64>>,
     /// Modal gravity loads φ_iᵀ·F_g.
@@ -111,8 +113,8 @@ pub struct LinearModal {
     state: ModalState,
     /// State before the last step (to redo it on a repeated step request).
     previous: Option<ModalState>,
-    /// Transitions for the last dt used.
-    cache: Option<(f64, Vec<Transition>)>,
+    /// Transitions for the last dt and β used.
+    cache: Option<((f64, f64), Vec<Transition>)>,
 }
 
 impl LinearModal {
@@ -138,7 +140,6 @@ impl LinearModal {
             .map(|m| dot_free(&m.shape, &fg))
             .collect::<Vec<_>>();
         let omega: Vec<f64> = modes.iter().map(|m| m.omega).collect();
-        let zeta = omega.iter().map(|w| 0.5 * cfg.damping_beta * w).collect();
         let shapes = modes.into_iter().map(|m| m.shape).collect();
         let model = beam.model;
         let q0 = model
@@ -154,7 +155,8 @@ impl LinearModal {
         Ok(LinearModal {
             model,
             omega,
-            zeta,
+            damping_beta: cfg.damping_beta,
+            settling: cfg.settling,
             shapes,
             gravity: gravity_modal,
             q0,
@@ -194,23 +196,28 @@ impl LinearModal {
             .collect()
     }
 
-    /// Advance the state by `dt` under the given loads (held over the step).
-    pub fn advance(&mut self, dt: f64, loads: &[NodalLoad]) -> Result<(), ComponentError> {
+    /// Advance the state by `dt` to `t_end` under the given loads (held over the step).
+    pub fn advance(
+        &mut self,
+        t_end: f64,
+        dt: f64,
+        loads: &[NodalLoad],
+    ) -> Result<(), ComponentError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(ComponentError::Invalid(format!(
                 "dt = {dt} (must be positive and finite)"
             )));
         }
         let f = self.modal_loads(loads);
-        let fresh = !matches!(&self.cache, Some((d, _)) if *d == dt);
+        let beta = Settling::beta(self.settling.as_ref(), self.damping_beta, t_end);
+        let fresh = !matches!(&self.cache, Some((key, _)) if *key == (dt, beta));
         if fresh {
             let tr = self
                 .omega
                 .iter()
-                .zip(&self.zeta)
-                .map(|(&w, &z)| Transition::new(w, z, dt))
+                .map(|&w| Transition::new(w, 0.5 * beta * w, dt))
                 .collect();
-            self.cache = Some((dt, tr));
+            self.cache = Some(((dt, beta), tr));
         }
         let Some((_, tr)) = &self.cache else {
             return Err(ComponentError::Failed("transition cache missing".into()));
@@ -224,7 +231,7 @@ impl LinearModal {
             let w = self.omega[i];
             s.q[i] = qn;
             s.qd[i] = qdn;
-            s.qdd[i] = f[i] - 2.0 * self.zeta[i] * w * qdn - w * w * qn;
+            s.qdd[i] = f[i] - beta * w * w * qdn - w * w * qn;
         }
         s.next_step += 1;
         if s.q
@@ -394,7 +401,7 @@ impl Component for LinearModal {
         }
         let loads = wire::request_loads(req, self.model.node_count(), &when)?;
         let before = self.state.clone();
-        if let Err(e) = self.advance(req.dt, &loads) {
+        if let Err(e) = self.advance(req.t + req.dt, req.dt, &loads) {
             self.state = before;
             return Err(match e {
                 ComponentError::Invalid(m) => ComponentError::Invalid(format!("{when}: {m}")),

@@ -1,8 +1,10 @@
-//! Verification of the `linear-modal` component: integrator, loads, gravity, state, bad input.
+//! Verification of the `linear-modal` component: integrator, loads, gravity, state, bad input;
+//! and the settling phase of both structural models.
 
 use super::modal_model::Transition;
 use crate::case::StructureCase;
 use crate::component::Factory;
+use crate::config::Settling;
 use schemas::component::{Component, ComponentError, ComponentFactory};
 use schemas::v1;
 use std::path::PathBuf;
@@ -14,10 +16,15 @@ const EI: f64 = 2e4;
 const TIP: u32 = 32;
 
 fn patil_config(beta: f64, modes: usize) -> String {
+    patil_settling_config(beta, modes, None)
+}
+
+fn patil_settling_config(beta: f64, modes: usize, settling: Option<Settling>) -> String {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../cases/patil-hale-wing.toml");
     let mut case = StructureCase::load(&path).expect("case parses");
     case.config.damping_beta = beta;
     case.config.modes = modes;
+    case.config.settling = settling;
     toml::to_string(&case.config).expect("config serialises")
 }
 
@@ -364,4 +371,86 @@ fn bad_inputs_are_refused_with_their_source_and_node() {
         panic!("bad gravity accepted")
     };
     assert!(e.to_string().contains("gravity"), "{e}");
+    for model in ["linear-modal", "strain-based"] {
+        for (until, beta, what) in [
+            (-1.0, 0.1, "settling.until"),
+            (1.0, f64::NAN, "settling.damping_beta"),
+        ] {
+            let bad = Settling {
+                until,
+                damping_beta: beta,
+            };
+            let Err(e) = configure(patil_settling_config(0.0, 4, Some(bad)), model, vec![]) else {
+                panic!("{model}: {bad:?} accepted")
+            };
+            assert!(e.to_string().contains(what), "{model}: {e}");
+        }
+    }
+}
+
+#[test]
+fn settling_damps_the_start_and_then_hands_over_to_the_model_damping() {
+    // The Patil cantilever, undamped (β = 0), takes a 1 N step tip force at t = 0, with a
+    // settling phase of β_s = 0.4/ω₁ (ζ₁ = β_s·ω₁/2 = 0.2, ω₁ = 2.2428 rad/s, ref:
+    // shared/reference/benchmarks.md §1.2) until T_s = 5 s. A linear oscillator's step response
+    // (closed form) y = x − x_s = −x_s·e^{−ζωt}(cos ω_d·t + ζω/ω_d·sin ω_d·t),
+    // ẏ = x_s·ω²/ω_d·e^{−ζωt}·sin ω_d·t leaves the undamped oscillation of amplitude
+    // r·x_s = √(y² + (ẏ/ω)²) at T_s; the higher modes are overdamped in the phase (ζ₂ = 1.25)
+    // and gone. So after T_s the tip oscillates at r = 0.1107 of the amplitude it has without
+    // the phase, within 5 % (the higher modes' few per cent of the tip's response, in the run
+    // without), and undamped: over four periods its two halves' amplitudes within 1 %.
+    let w = 2.2428;
+    let (zeta, t_s, dt) = (0.2, 5.0, 0.02);
+    let wd = w * (1.0 - zeta * zeta as f64).sqrt();
+    let env = (-zeta * w * t_s).exp();
+    let y = -env * ((wd * t_s).cos() + zeta * w / wd * (wd * t_s).sin());
+    let yd = env * w * w / wd * (wd * t_s).sin();
+    let r = (y * y + (yd / w).powi(2)).sqrt();
+    let settling = Settling {
+        until: t_s,
+        damping_beta: 2.0 * zeta / w,
+    };
+    let period = 2.0 * std::f64::consts::PI / w;
+    // Half the peak-to-peak of the tip about its mean over [t_s, t_s + 2 periods) and the
+    // next two periods.
+    let amplitudes = |model: &str, settling: Option<Settling>| -> [f64; 2] {
+        let mut c =
+            configure(patil_settling_config(0.0, 10, settling), model, vec![]).expect("configures");
+        c.initial_outputs().expect("initial outputs");
+        let n = ((t_s + 4.0 * period) / dt).ceil() as u64;
+        let mut win = [(f64::INFINITY, f64::NEG_INFINITY); 2];
+        for k in 0..n {
+            let out = c
+                .step(&step_req(
+                    k,
+                    dt,
+                    vec![tip_load("perturbation", TIP, [0.0, 0.0, 1.0])],
+                ))
+                .expect("steps");
+            let t = (k + 1) as f64 * dt;
+            if t > t_s {
+                let w = &mut win[usize::from(t > t_s + 2.0 * period)];
+                let z = tip_z(&out);
+                *w = (w.0.min(z), w.1.max(z));
+            }
+        }
+        win.map(|(lo, hi)| 0.5 * (hi - lo))
+    };
+    for model in ["linear-modal", "strain-based"] {
+        let free = amplitudes(model, None);
+        let settled = amplitudes(model, Some(settling));
+        let ratio = settled[0] / free[0];
+        println!(
+            "{model}: tip amplitude after settling {:.4e} m against {:.4e} m without: {ratio:.4} (closed form {r:.4}); next two periods {:.4e} m",
+            settled[0], free[0], settled[1]
+        );
+        assert!(
+            (ratio / r - 1.0).abs() < 0.05,
+            "{model}: ratio {ratio} against {r}"
+        );
+        assert!(
+            (settled[1] / settled[0] - 1.0).abs() < 0.01,
+            "{model}: {settled:?} (the model's β = 0 after the phase)"
+        );
+    }
 }

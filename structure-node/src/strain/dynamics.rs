@@ -94,13 +94,14 @@ impl StrainSystem {
         kin.generalised_force(&self.beam, &w.0, &w.1)
     }
 
-    /// Residual of the equations of motion and the generalised mass at ε.
+    /// Residual of the equations of motion with damping β and the generalised mass at ε.
     pub fn dynamic_residual(
         &self,
         eps: &[f64],
         rate: &[f64],
         acc: &[f64],
         loads: &Loads,
+        beta: f64,
     ) -> (Vec<f64>, MassPoints, Kinematics) {
         let kin = Kinematics::evaluate(&self.beam, eps);
         let masses = MassPoints::new(&self.beam, &kin);
@@ -109,7 +110,7 @@ impl StrainSystem {
         let k_eps = self.beam.stiffness_times(eps);
         let k_rate = self.beam.stiffness_times(rate);
         let r = (0..eps.len())
-            .map(|i| q_in[i] + self.damping_beta * k_rate[i] + k_eps[i] - r_ext[i])
+            .map(|i| q_in[i] + beta * k_rate[i] + k_eps[i] - r_ext[i])
             .collect();
         (r, masses, kin)
     }
@@ -124,7 +125,8 @@ impl StrainSystem {
     ) -> Result<DynamicState, StrainError> {
         loads.validate(&self.beam)?;
         let zero = vec![0.0; strain.len()];
-        let (r, masses, kin) = self.dynamic_residual(&strain, &rate, &zero, loads);
+        let beta = self.damping_at(time);
+        let (r, masses, kin) = self.dynamic_residual(&strain, &rate, &zero, loads, beta);
         let m = masses.generalised_mass(&self.beam, &kin);
         let a = Cholesky::new(&m, "generalised mass")?.solve(&r);
         let accel = a.iter().map(|v| -v).collect();
@@ -180,14 +182,15 @@ impl StrainSystem {
                 .collect();
             (rate, acc)
         };
-        let scale_k = 1.0 + g / (b * dt) * self.damping_beta;
+        let beta = self.damping_at(state.time + dt);
+        let scale_k = 1.0 + g / (b * dt) * beta;
         let emax0 = e0.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         let mut last = f64::INFINITY;
         let mut prev = f64::INFINITY;
         let mut own: Option<Cholesky> = None;
         for it in 1..=max_iterations {
             let (rate, acc) = newmark(&eps);
-            let (r, masses, kin) = self.dynamic_residual(&eps, &rate, &acc, loads);
+            let (r, masses, kin) = self.dynamic_residual(&eps, &rate, &acc, loads, beta);
             if r.iter().any(|v| !v.is_finite()) {
                 return Err(StrainError::DynamicNotConverged {
                     time: state.time + dt,

@@ -11,7 +11,7 @@ use super::kinematics::{point_motion, Kinematics, Pose};
 use super::loads::{LoadFrame, LoadKind, Loads};
 use super::model::StrainBeam;
 use super::StrainError;
-use crate::config::{BeamModel, StructureConfig};
+use crate::config::{BeamModel, Settling, StructureConfig};
 
 fn default_load_steps() -> usize {
     10
@@ -162,6 +162,8 @@ pub struct StrainSystem {
     pub stiffness: DMatrix<f64>,
     /// Stiffness-proportional damping coefficient β, s: C = β·K_FF.
     pub damping_beta: f64,
+    /// A heavier β over the first part of a run (see [`Settling`]).
+    pub settling: Option<Settling>,
     pub settings: StrainSettings,
 }
 
@@ -197,8 +199,14 @@ impl StrainSystem {
             reference,
             stiffness,
             damping_beta,
+            settling: None,
             settings,
         }
+    }
+
+    /// β of the step that ends at `t_end` (the settling phase's, then the model's).
+    pub fn damping_at(&self, t_end: f64) -> f64 {
+        Settling::beta(self.settling.as_ref(), self.damping_beta, t_end)
     }
 
     /// Build from a case's structure table.
@@ -209,7 +217,9 @@ impl StrainSystem {
             BeamModel::from_config(&cfg.beam).map_err(|e| StrainError::Model(e.to_string()))?;
         let beam = StrainBeam::from_beam_model(&model)?;
         let settings = StrainSettings::from_table(&cfg.strain)?;
-        Ok((Self::new(beam, cfg.damping_beta, settings), model))
+        let mut system = Self::new(beam, cfg.damping_beta, settings);
+        system.settling = cfg.settling;
+        Ok((system, model))
     }
 
     /// Number of generalised coordinates.

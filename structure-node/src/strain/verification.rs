@@ -519,7 +519,9 @@ fn small_step_load_matches_the_linear_modal_model() {
     let (mut worst, mut peak) = (0.0_f64, 0.0_f64);
     for _ in 0..600 {
         state = sys.step(&state, &loads, dt).expect("step").0;
-        linear.advance(dt, &wire_load).expect("linear step");
+        linear
+            .advance(state.time, dt, &wire_load)
+            .expect("linear step");
         let z = Kinematics::node_poses(&sys.beam, &state.strain)[tip]
             .position
             .z;
