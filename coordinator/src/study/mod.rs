@@ -236,6 +236,8 @@ pub struct PlannedRun {
     pub dt: f64,
     /// Start of the case's first perturbation, s.
     pub perturbation_start: Option<f64>,
+    /// The structure's settling phase, (until, β) in s (`nodes.structure.config.settling`).
+    pub settling: Option<(f64, f64)>,
 }
 
 impl StudyFile {
@@ -370,6 +372,18 @@ impl StudyFile {
                     .and_then(|a| a.first())
                     .and_then(|p| p.get("start"))
                     .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
+                let settling = t
+                    .get("nodes")
+                    .and_then(|v| v.get("structure"))
+                    .and_then(|v| v.get("config"))
+                    .and_then(|v| v.get("settling"))
+                    .and_then(|st| {
+                        let f = |k: &str| {
+                            st.get(k)
+                                .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
+                        };
+                        f("until").zip(f("damping_beta"))
+                    });
                 runs.push(PlannedRun {
                     name,
                     condition: c.clone(),
@@ -379,6 +393,7 @@ impl StudyFile {
                     t_end: num("t_end", 0.0),
                     dt: num("dt", 0.0),
                     perturbation_start,
+                    settling,
                 });
             }
         }

@@ -478,11 +478,20 @@ pub fn write(
     writeln!(r, "\n## Equilibrium before the perturbation\n")?;
     writeln!(
         r,
-        "The state each run has reached when its perturbation starts; the drift column (change over the last 0.1 s) says how far it is from rest. {}{}\n",
+        "The state each run has reached when its perturbation starts; the drift column (change over the last 0.1 s) and the swing (peak to peak over the last 0.5 s) say how far it is from rest. {}{}{}\n",
         if trimmed.len() == data.iter().filter(|d| d.hist.is_some()).count() {
             "Every run started from its static trim, so the drift is the dynamic start (unsteady wake, the propeller wake developing) and not a settling from the undeformed beam."
         } else {
             "Runs without `[trim]` start from the undeformed beam and their damping brings them towards the static aeroelastic equilibrium."
+        },
+        {
+            let mut phases: Vec<(f64, f64)> = data.iter().filter_map(|d| d.o.run.settling).collect();
+            phases.dedup();
+            match phases.as_slice() {
+                [] => String::new(),
+                [(until, beta)] => format!(" The structure was damped with β = {beta} s until {until} s (its `settling` phase) to bring the run into the equilibrium its trim leaves out (the slipstream's load on the wing)."),
+                _ => " The runs' structures had settling phases (heavier damping at the start) of their own.".to_string(),
+            }
         },
         {
             let gone: Vec<&str> = data
@@ -502,9 +511,9 @@ pub fn write(
     )?;
     writeln!(
         r,
-        "| run | t (s) | tip Δz (m) | drift Δz (m) | tip twist (deg) | lift (N) |"
+        "| run | t (s) | tip Δz (m) | drift Δz (m) | swing Δz (m) | tip twist (deg) | lift (N) |"
     )?;
-    writeln!(r, "|---|---|---|---|---|---|")?;
+    writeln!(r, "|---|---|---|---|---|---|---|")?;
     for d in &data {
         if let Some(h) = &d.hist {
             let t = d.o.run.perturbation_start.unwrap_or(s.identify.start) - 1e-9;
@@ -512,12 +521,13 @@ pub fn write(
             let z_prev = History::at(&h.t, &h.dz, t - 0.1);
             writeln!(
                 r,
-                "| {} | {:.3} | {} | {} | {} | {} |",
+                "| {} | {:.3} | {} | {} | {:.1e} | {} | {} |",
                 d.o.run.name,
                 t,
                 z.map_or("-".into(), num),
                 z.zip(z_prev)
                     .map_or("-".into(), |(a, b)| format!("{:.1e}", a - b)),
+                History::peak_to_peak(&h.t, &h.dz, t - 0.5, t),
                 History::at(&h.t, &h.twist_deg, t).map_or("-".into(), num),
                 History::at(&h.t_aero, &h.lift, t).map_or("-".into(), num),
             )?;
