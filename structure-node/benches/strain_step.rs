@@ -47,9 +47,13 @@ fn measure(name: &str, sys: &StrainSystem, loads: &Loads, dt: f64) {
     );
     let t_res = time(
         || {
-            drop(std::hint::black_box(
-                sys.dynamic_residual(eps, rate, acc, loads),
-            ))
+            drop(std::hint::black_box(sys.dynamic_residual(
+                eps,
+                rate,
+                acc,
+                loads,
+                sys.damping_beta,
+            )))
         },
         0.3,
     );

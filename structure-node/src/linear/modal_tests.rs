@@ -399,9 +399,9 @@ fn settling_damps_the_start_and_then_hands_over_to_the_model_damping() {
     // and gone. So after T_s the tip oscillates at r = 0.1107 of the amplitude it has without
     // the phase, within 5 % (the higher modes' few per cent of the tip's response, in the run
     // without), and undamped: over four periods its two halves' amplitudes within 1 %.
-    let w = 2.2428;
-    let (zeta, t_s, dt) = (0.2, 5.0, 0.02);
-    let wd = w * (1.0 - zeta * zeta as f64).sqrt();
+    let w: f64 = 2.2428;
+    let (zeta, t_s, dt): (f64, f64, f64) = (0.2, 5.0, 0.02);
+    let wd = w * (1.0 - zeta * zeta).sqrt();
     let env = (-zeta * w * t_s).exp();
     let y = -env * ((wd * t_s).cos() + zeta * w / wd * (wd * t_s).sin());
     let yd = env * w * w / wd * (wd * t_s).sin();
