@@ -202,11 +202,6 @@ impl StructureConfig {
         }
         Ok(())
     }
-
-    /// The damping coefficient β of the step that ends at `t_end`.
-    pub fn damping_at(&self, t_end: f64) -> f64 {
-        Settling::beta(self.settling.as_ref(), self.damping_beta, t_end)
-    }
 }
 
 /// A settling phase: the steps that end at or before `until` (simulation time, s) are damped

@@ -361,27 +361,20 @@ impl StudyFile {
                 let case_text = toml::to_string(&t)
                     .with_context(|| format!("study run {name}: writing its case"))?;
                 let run = t.get("run").and_then(|r| r.as_table());
-                let num = |k: &str, d: f64| {
-                    run.and_then(|r| r.get(k))
-                        .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
-                        .unwrap_or(d)
-                };
+                let num = |k: &str, d: f64| run.and_then(|r| r.get(k)).and_then(float).unwrap_or(d);
                 let perturbation_start = t
                     .get("perturbation")
                     .and_then(|p| p.as_array())
                     .and_then(|a| a.first())
                     .and_then(|p| p.get("start"))
-                    .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
+                    .and_then(float);
                 let settling = t
                     .get("nodes")
                     .and_then(|v| v.get("structure"))
                     .and_then(|v| v.get("config"))
                     .and_then(|v| v.get("settling"))
                     .and_then(|st| {
-                        let f = |k: &str| {
-                            st.get(k)
-                                .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
-                        };
+                        let f = |k: &str| st.get(k).and_then(float);
                         f("until").zip(f("damping_beta"))
                     });
                 runs.push(PlannedRun {
@@ -399,6 +392,11 @@ impl StudyFile {
         }
         Ok(runs)
     }
+}
+
+/// A TOML number (float or integer) as f64.
+fn float(v: &toml::Value) -> Option<f64> {
+    v.as_float().or(v.as_integer().map(|i| i as f64))
 }
 
 /// Set `value` at the dotted `path` of `t`, creating tables on the way. `*` walks every element
