@@ -1,5 +1,5 @@
 //! Time histories of one run, read back from its recording: the probe node's vertical
-//! displacement and twist, and the aerodynamic lift.
+//! displacement and twist (and the mirror node's displacement), and the aerodynamic lift.
 
 use anyhow::{bail, Context, Result};
 use nalgebra::{Quaternion, UnitQuaternion};
@@ -18,6 +18,10 @@ pub struct History {
     /// Rotation of the probe node about body y (the wing's span axis) from its undeformed
     /// orientation, deg, leading edge up positive ([`twist_deg`]).
     pub twist_deg: Vec<f64>,
+    /// Vertical displacement of the mirror node (the other wing's tip) at the same times, m;
+    /// empty without one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dz_mirror: Vec<f64>,
     /// Time of each aerodynamic load, s.
     pub t_aero: Vec<f64>,
     /// Total vertical aerodynamic force on the beam, N.
@@ -58,14 +62,23 @@ pub fn twist_deg(q: [f64; 4], q0: [f64; 4]) -> f64 {
 #[derive(Serialize, Deserialize)]
 struct Kept {
     probe_node: u32,
+    #[serde(default)]
+    mirror_node: Option<u32>,
     history: History,
 }
 
-/// The histories of `probe` of the run whose recording is `recording` (coupling step `dt`),
-/// kept in `kept`: read from `kept` when it is of the same probe node and not older than the
-/// recording (or the recording is gone), else read from the recording and written to `kept`.
+/// The histories of `probe` (and `mirror`) of the run whose recording is `recording` (coupling
+/// step `dt`), kept in `kept`: read from `kept` when it is of the same nodes and not older than
+/// the recording, else read from the recording and written to `kept`. With the recording gone,
+/// `kept` must be of the same probe; kept without the mirror, the histories come without it.
 /// None without either.
-pub fn kept_history(recording: &Path, kept: &Path, probe: u32, dt: f64) -> Option<Result<History>> {
+pub fn kept_history(
+    recording: &Path,
+    kept: &Path,
+    probe: u32,
+    mirror: Option<u32>,
+    dt: f64,
+) -> Option<Result<History>> {
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
     let from_kept = || -> Result<Kept> {
         let text = std::fs::read_to_string(kept)
@@ -78,7 +91,11 @@ pub fn kept_history(recording: &Path, kept: &Path, probe: u32, dt: f64) -> Optio
         (None, None) => None,
         (None, Some(_)) => Some(from_kept().and_then(|k| {
             if k.probe_node == probe {
-                Ok(k.history)
+                let mut h = k.history;
+                if k.mirror_node != mirror {
+                    h.dz_mirror.clear();
+                }
+                Ok(h)
             } else {
                 bail!(
                     "{} has the histories of node {}, the study asks for node {probe}, and the recording is gone",
@@ -90,14 +107,15 @@ pub fn kept_history(recording: &Path, kept: &Path, probe: u32, dt: f64) -> Optio
         (Some(r), k) => {
             if k.is_some_and(|k| k >= r) {
                 if let Ok(k) = from_kept().map_err(|e| tracing::warn!("{e:#}")) {
-                    if k.probe_node == probe {
+                    if k.probe_node == probe && k.mirror_node == mirror {
                         return Some(Ok(k.history));
                     }
                 }
             }
-            Some(history(recording, probe, dt).and_then(|h| {
+            Some(history(recording, probe, mirror, dt).and_then(|h| {
                 let k = Kept {
                     probe_node: probe,
+                    mirror_node: mirror,
                     history: h,
                 };
                 std::fs::write(kept, serde_json::to_vec(&k)?)
@@ -108,8 +126,9 @@ pub fn kept_history(recording: &Path, kept: &Path, probe: u32, dt: f64) -> Optio
     }
 }
 
-/// Read the histories of `probe` from the recording at `path`, whose coupling step is `dt`.
-pub fn history(path: &Path, probe: u32, dt: f64) -> Result<History> {
+/// Read the histories of `probe` (and the displacement of `mirror`) from the recording at
+/// `path`, whose coupling step is `dt`.
+pub fn history(path: &Path, probe: u32, mirror: Option<u32>, dt: f64) -> Result<History> {
     // The beam's messages and the UVLM's replies (for the lift) only.
     let rec = Recording::open_topics(path, |t| {
         t.starts_with("structure/") || t == "aero/step/reply" || t == "aero/trim/reply"
@@ -125,14 +144,17 @@ pub fn history(path: &Path, probe: u32, dt: f64) -> Result<History> {
     else {
         bail!("{p}: no structure configure reply with a beam state");
     };
-    let i = probe as usize;
-    if i >= beam0.node_count as usize {
-        bail!(
-            "{p}: probe node {probe} is not a node of the beam ({} nodes)",
-            beam0.node_count
-        );
+    for (what, node) in [("probe", Some(probe)), ("mirror", mirror)] {
+        if let Some(node) = node.filter(|n| *n >= beam0.node_count) {
+            bail!(
+                "{p}: {what} node {node} is not a node of the beam ({} nodes)",
+                beam0.node_count
+            );
+        }
     }
-    let x0 = if beam0.undeformed_position.len() >= 3 * (i + 1) {
+    let i = probe as usize;
+    let last = i.max(mirror.map_or(0, |m| m as usize));
+    let x0 = if beam0.undeformed_position.len() >= 3 * (last + 1) {
         &beam0.undeformed_position
     } else {
         &beam0.position
@@ -142,7 +164,14 @@ pub fn history(path: &Path, probe: u32, dt: f64) -> Result<History> {
     } else {
         &beam0.orientation
     };
+    if x0.len() < 3 * (last + 1) || q0s.len() < 4 * (i + 1) {
+        bail!(
+            "{p}: the configure reply's beam state is shorter than its {} nodes",
+            beam0.node_count
+        );
+    }
     let z0 = x0[3 * i + 2];
+    let mirror_z0 = mirror.map(|m| (m as usize, x0[3 * m as usize + 2]));
     let q0 = [q0s[4 * i], q0s[4 * i + 1], q0s[4 * i + 2], q0s[4 * i + 3]];
     // Δz and twist of the probe in a structure reply, if it has the probe.
     let probe_state = |r: &v1::StepReply| -> Option<(f64, f64)> {
@@ -161,11 +190,23 @@ pub fn history(path: &Path, probe: u32, dt: f64) -> Result<History> {
         .decode_all::<v1::StepReply>("structure/step/reply")
         .with_context(|| format!("{p}: structure/step/reply"))?
     {
-        if let Some((dz, twist)) = probe_state(&r) {
-            h.t.push(log_time as f64 * 1e-9 + dt);
-            h.dz.push(dz);
-            h.twist_deg.push(twist);
-        }
+        let Some((dz, twist)) = probe_state(&r) else {
+            continue;
+        };
+        let mirror_dz = match mirror_z0 {
+            None => None,
+            Some((m, z0)) => {
+                let b = r.outputs.as_ref().and_then(|o| o.beam_state.as_ref());
+                match b.and_then(|b| b.position.get(3 * m + 2)) {
+                    Some(z) => Some(z - z0),
+                    None => continue,
+                }
+            }
+        };
+        h.t.push(log_time as f64 * 1e-9 + dt);
+        h.dz.push(dz);
+        h.twist_deg.push(twist);
+        h.dz_mirror.extend(mirror_dz);
     }
     for (log_time, r) in rec
         .decode_all::<v1::StepReply>("aero/step/reply")
@@ -195,6 +236,18 @@ pub fn history(path: &Path, probe: u32, dt: f64) -> Result<History> {
 }
 
 impl History {
+    /// The symmetric and antisymmetric parts of the probe's and the mirror's vertical motion,
+    /// ((dz + dz_mirror)/2, (dz − dz_mirror)/2); None without the mirror.
+    pub fn symmetric_antisymmetric(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        (!self.dz_mirror.is_empty() && self.dz_mirror.len() == self.dz.len()).then(|| {
+            self.dz
+                .iter()
+                .zip(&self.dz_mirror)
+                .map(|(a, b)| (0.5 * (a + b), 0.5 * (a - b)))
+                .unzip()
+        })
+    }
+
     /// The last value at or before `t` of `v` sampled at `times`.
     pub fn at(times: &[f64], v: &[f64], t: f64) -> Option<f64> {
         times
@@ -385,6 +438,48 @@ mod tests {
             assert!((f / 0.85 - 1.0).abs() < 2e-3, "σ = {sigma}: f {f}");
         }
         assert!(decay(&[(0.0, 1.0, true), (0.5, -1.0, false)]).is_none());
+    }
+
+    /// Two tips moving in a nearly degenerate pair of modes, symmetric (f = 1.25 Hz, ζ = +0.03)
+    /// and antisymmetric (1.20 Hz, ζ = −0.01), equally excited: z_R = s + a, z_L = s − a. The
+    /// parts (z_R ± z_L)/2 are each one damped sine, so their decrements recover each mode's ζ
+    /// within 1e-3 and f within 0.2 % (as the single sine above); the right tip alone, their
+    /// sum, beats, and its decrement is neither mode's damping (off by more than 0.005 from both).
+    #[test]
+    fn symmetric_and_antisymmetric_parts_separate_a_nearly_degenerate_pair() {
+        let mode = |f: f64, zeta: f64| {
+            let w = 2.0 * std::f64::consts::PI * f;
+            let sigma = zeta * w / (1.0 - zeta * zeta).sqrt();
+            move |t: f64| 0.01 * (-sigma * t).exp() * (w * t).sin()
+        };
+        let (sym, anti) = (mode(1.25, 0.03), mode(1.20, -0.01));
+        let t: Vec<f64> = (0..2250).map(|k| k as f64 * 0.002).collect();
+        let h = History {
+            dz: t.iter().map(|t| 0.05 + sym(*t) + anti(*t)).collect(),
+            dz_mirror: t.iter().map(|t| 0.05 + sym(*t) - anti(*t)).collect(),
+            t: t.clone(),
+            ..History::default()
+        };
+        let (zs, za) = h.symmetric_antisymmetric().unwrap();
+        let zeta_of = |v: &[f64]| {
+            let ex = History::extrema(&t, v, 0.0, 0.0005);
+            decay(&ex).unwrap()
+        };
+        for (v, f, zeta) in [(&zs, 1.25, 0.03), (&za, 1.20, -0.01)] {
+            let (fi, zi) = zeta_of(v);
+            assert!((zi - zeta).abs() < 1e-3, "ζ {zi} vs {zeta}");
+            assert!((fi / f - 1.0).abs() < 2e-3, "f {fi} vs {f}");
+        }
+        let (_, z_right) = zeta_of(&h.dz);
+        assert!(
+            (z_right - 0.03).abs() > 0.005 && (z_right + 0.01).abs() > 0.005,
+            "the right tip's decrement {z_right} is one mode's"
+        );
+        let without = History {
+            dz_mirror: vec![],
+            ..h
+        };
+        assert!(without.symmetric_antisymmetric().is_none());
     }
 
     /// Extrema of a damped sine: e^{−σs}·sin(ω s) with s = t − τ has its extrema where

@@ -9,6 +9,7 @@
 //! [study]
 //! base = "xhale-coupled.toml"
 //! probe_node = 32               # the wing tip of the histories
+//! mirror_node = 64              # optional: the other tip (symmetric/antisymmetric decay)
 //! identify = { start = 1.5, pod = 4, order = 18 }
 //!
 //! [[condition]]
@@ -80,6 +81,12 @@ pub struct StudySettings {
     pub parallel: usize,
     /// Beam node whose vertical displacement and twist the report plots (the wing tip).
     pub probe_node: u32,
+    /// The other wing's tip: the report then also gives the decay of the symmetric and
+    /// antisymmetric tip motion, (z_probe ± z_mirror)/2. The clamped X-HALE's wings meet only
+    /// through the air, so its first mode comes as a nearly degenerate symmetric/antisymmetric
+    /// pair; perturbing one tip excites both, and that tip alone shows their beat.
+    #[serde(default)]
+    pub mirror_node: Option<u32>,
     /// Identification of every run (`slipstream identify`).
     pub identify: IdentifySettings,
     /// The modelling the others are compared with in the history plots (default: the first).

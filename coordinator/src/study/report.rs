@@ -91,6 +91,10 @@ struct RunData<'a> {
     hist: Option<History>,
     /// Extrema of the tip's vertical displacement after the perturbation ([`tip_extrema`]).
     tip: Vec<(f64, f64, bool)>,
+    /// Extrema of the symmetric and antisymmetric tip motion, with a mirror node
+    /// ([`History::symmetric_antisymmetric`]).
+    sym: Vec<(f64, f64, bool)>,
+    anti: Vec<(f64, f64, bool)>,
     modes: Vec<IdMode>,
     /// The identified model's fit to each output, % ([`modes`]).
     fits: Vec<f64>,
@@ -276,9 +280,14 @@ fn roots_svg(path: &Path, title: &str, series: &[(String, &[IdMode])]) -> Result
 /// Extrema of the tip's vertical displacement after `t0`: one counts once the response has
 /// moved back by 5 % of its range after `t0`, so the blade-passage ripple does not.
 fn tip_extrema(h: &History, t0: f64) -> Vec<(f64, f64, bool)> {
-    let t_end = h.t.last().copied().unwrap_or(t0);
-    let delta = 0.05 * History::peak_to_peak(&h.t, &h.dz, t0, t_end);
-    History::extrema(&h.t, &h.dz, t0, delta)
+    extrema_after(&h.t, &h.dz, t0)
+}
+
+/// Extrema of `v` after `t0`, with a hysteresis of 5 % of its range after `t0`.
+fn extrema_after(t: &[f64], v: &[f64], t0: f64) -> Vec<(f64, f64, bool)> {
+    let t_end = t.last().copied().unwrap_or(t0);
+    let delta = 0.05 * History::peak_to_peak(t, v, t0, t_end);
+    History::extrema(t, v, t0, delta)
 }
 
 /// A zero crossing's speed as the report words it.
@@ -325,7 +334,13 @@ pub fn write(
     let data: Vec<RunData> = outcomes
         .iter()
         .map(|o| {
-            let hist = kept_history(&o.recording(), &o.history_json(), s.probe_node, o.run.dt);
+            let hist = kept_history(
+                &o.recording(),
+                &o.history_json(),
+                s.probe_node,
+                s.mirror_node,
+                o.run.dt,
+            );
             let (hist, herr) = match hist {
                 Some(Ok(h)) => (Some(h), None),
                 Some(Err(e)) => (None, Some(format!("{e:#}"))),
@@ -338,10 +353,18 @@ pub fn write(
             };
             let t0 = o.run.perturbation_start.unwrap_or(s.identify.start);
             let tip = hist.as_ref().map_or(vec![], |h| tip_extrema(h, t0));
+            let (sym, anti) = hist
+                .as_ref()
+                .and_then(|h| Some((h, h.symmetric_antisymmetric()?)))
+                .map_or((vec![], vec![]), |(h, (zs, za))| {
+                    (extrema_after(&h.t, &zs, t0), extrema_after(&h.t, &za, t0))
+                });
             RunData {
                 o,
                 hist,
                 tip,
+                sym,
+                anti,
                 modes,
                 fits,
                 err: o.error.clone().or(herr).or(merr),
@@ -660,36 +683,41 @@ pub fn write(
     // The same from the tip's decay, independent of the identification's choice of modes.
     writeln!(r, "\n## Decay of the tip response\n")?;
     writeln!(r, "Frequency and damping ratio of the tip's vertical oscillation after the perturbation from its extrema (each counted once the response has moved back by 5 % of its range; the last one, which the record may cut off, left out): the logarithmic decrement of the half-cycle amplitudes, ζ = δ/√(π² + δ²), fitted over all of them; the first mode dominates the tip's motion. It needs three extrema. Zero crossing interpolated as above.\n")?;
+    // Each modelling's decrements at each speed of an RPM, from the extrema `pick` gives:
+    // ("speed: f, ζ (n extrema)" list, zero crossing); runs without enough extrema go to `short`.
+    type Pick = for<'a, 'b> fn(&'a RunData<'b>) -> &'a [(f64, f64, bool)];
+    let decays = |conds: &[&super::Condition], m: &str, pick: Pick, short: &mut Vec<String>| {
+        let pts: Vec<(f64, f64, f64, usize)> = conds
+            .iter()
+            .filter_map(|c| {
+                let d = get(&c.name, m)?;
+                d.hist.as_ref()?;
+                let ex = pick(d);
+                let Some((f, z)) = history::decay(ex) else {
+                    short.push(format!("{} ({} extrema)", d.o.run.name, ex.len()));
+                    return None;
+                };
+                Some((c.speed, f, z, ex.len()))
+            })
+            .collect();
+        let zs: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
+        let list: Vec<String> = pts
+            .iter()
+            .map(|(u, f, z, n)| format!("{u} m/s: {f:.3} Hz, ζ = {z:+.4} ({n} extrema)"))
+            .collect();
+        (!pts.is_empty()).then(|| (list.join(", "), flutter_speed(&zs)))
+    };
     let mut short = Vec::new();
     for (rpm, conds) in &by_rpm {
         for m in &study.modelling {
-            let pts: Vec<(f64, f64, f64, usize)> = conds
-                .iter()
-                .filter_map(|c| {
-                    let d = get(&c.name, &m.name)?;
-                    d.hist.as_ref()?;
-                    let Some((f, z)) = history::decay(&d.tip) else {
-                        short.push(format!("{} ({} extrema)", d.o.run.name, d.tip.len()));
-                        return None;
-                    };
-                    Some((c.speed, f, z, d.tip.len()))
-                })
-                .collect();
-            if pts.is_empty() {
-                continue;
+            if let Some((list, u)) = decays(conds, &m.name, |d| &d.tip, &mut short) {
+                writeln!(
+                    r,
+                    "- RPM {rpm}, **{}**: {list} → zero crossing {}",
+                    m.name,
+                    crossing(u)
+                )?;
             }
-            let zs: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
-            let list: Vec<String> = pts
-                .iter()
-                .map(|(u, f, z, n)| format!("{u} m/s: {f:.3} Hz, ζ = {z:+.4} ({n} extrema)"))
-                .collect();
-            writeln!(
-                r,
-                "- RPM {rpm}, **{}**: {} → zero crossing {}",
-                m.name,
-                list.join(", "),
-                crossing(flutter_speed(&zs))
-            )?;
         }
     }
     if !short.is_empty() {
@@ -698,6 +726,38 @@ pub fn write(
             "- Too few extrema after the perturbation for a decrement: {}.",
             short.join(", ")
         )?;
+    }
+    if let Some(mirror) = s.mirror_node {
+        let p = s.probe_node;
+        writeln!(r, "\nThe same for the symmetric part (z{p} + z{mirror})/2 and the antisymmetric part (z{p} − z{mirror})/2 of the vertical motion of the probe and its mirror node {mirror} (the other tip), each from its own extrema. The two wings meet only through the air, so the first mode comes as a nearly degenerate symmetric/antisymmetric pair; a perturbation of one tip excites both, that tip sees their sum and its decrement above mixes them (their beat), while each part here is one mode of the pair.\n")?;
+        let mut short = Vec::new();
+        for (rpm, conds) in &by_rpm {
+            for m in &study.modelling {
+                let sym = decays(conds, &m.name, |d| &d.sym, &mut short);
+                let anti = decays(conds, &m.name, |d| &d.anti, &mut short);
+                let text = |x: Option<(String, Option<f64>)>| {
+                    x.map_or("none".to_string(), |(list, u)| {
+                        format!("{list} → zero crossing {}", crossing(u))
+                    })
+                };
+                if sym.is_some() || anti.is_some() {
+                    writeln!(
+                        r,
+                        "- RPM {rpm}, **{}**, symmetric: {}; antisymmetric: {}",
+                        m.name,
+                        text(sym),
+                        text(anti)
+                    )?;
+                }
+            }
+        }
+        if !short.is_empty() {
+            writeln!(
+                r,
+                "- Too few extrema (or no mirror histories) for a decrement: {}.",
+                short.join(", ")
+            )?;
+        }
     }
 
     // Plots.
