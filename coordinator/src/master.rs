@@ -456,6 +456,21 @@ impl Run<'_> {
             .map_err(Into::into)
     }
 
+    /// The node whose step (and trim) reply may open the recording's next chunk
+    /// (`recordings::writer`): the propeller's, whose particles the next step's aero request
+    /// repeats, and which follows the aero reply whose lattice the propeller's request of the
+    /// same step repeats, so that a chunk from one propeller reply to the next holds both
+    /// repeats with their first copies. Before the structure's reply a chunk would part the
+    /// propeller's reply from the aero request after it: on 100 steps of u13-6000.aero-gyro
+    /// (2026-12-25) 320.6 MB against 194.2 MB. Without a propeller, the aero node's reply;
+    /// without either, the structure's.
+    fn chunk_role(&self) -> &'static str {
+        ["propeller", "aero"]
+            .into_iter()
+            .find(|r| self.nodes.contains_key(*r))
+            .unwrap_or("structure")
+    }
+
     /// [`Self::record`] of bytes as they crossed the bus, of message type `M`.
     fn record_bytes<M: prost::Name>(
         &mut self,
@@ -890,6 +905,9 @@ impl Run<'_> {
         req: &v1::StepRequest,
         (reply, bytes): (v1::StepReply, Vec<u8>),
     ) -> Result<v1::Exchange> {
+        if role == self.chunk_role() {
+            self.recorder.chunk_point()?;
+        }
         self.record_bytes::<v1::StepReply>(role, verb, Direction::Reply, req.t, &bytes)?;
         let k = req.step;
         // Only for messages: not built on the hot path.

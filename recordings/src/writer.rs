@@ -1,14 +1,22 @@
 //! Writing a run to MCAP: protobuf schemas embedded, one channel per topic,
-//! `log_time` = simulation time, zstd chunks flushed at least every 0.5 s of wall
-//! time while messages are written (and at every checkpoint and at the end).
+//! `log_time` = simulation time, zstd chunks.
 //!
-//! A chunk ends before the message that finds it older than that interval, not after: the
-//! message that comes late is a node's reply after its computation, and it then opens a
-//! chunk with the requests that forward it to the next node (the propellers' particles go on
-//! to the UVLM in the next step's aero request), which zstd stores as a reference to the
-//! first copy: 0.43 instead of 0.74 of the messages' bytes on 100 steps of the full X-HALE
-//! case (`u12.5-6000.aero-gyro`, 2026-12-22). zstd's default level matches within 2 MiB, so
-//! a repeat further than that from its first copy is stored twice.
+//! Where a chunk ends decides how well it compresses, and it is chosen from the messages, not
+//! from the clock, so that the same run writes the same file however fast it ran: a chunk ends
+//! at a *chunk point* once it holds [`CHUNK_BYTES`] of messages, and at every checkpoint and at
+//! the end. The coordinator marks one before each step reply of the propeller node, so that a
+//! chunk holds the messages that repeat a reply's data with the reply (the propellers'
+//! particles go on to the UVLM in the next step's aero request, the UVLM's lattice to the
+//! propellers' request of the same step), which zstd stores as a reference to the first copy:
+//! 0.43 instead of 0.74 of the messages' bytes on 100 steps of the full X-HALE case
+//! (`u12.5-6000.aero-gyro`, 2026-12-22). zstd's default level matches within 2 MiB, so a
+//! repeat further than that from its first copy is stored twice.
+//!
+//! Only a slow writer also ends a chunk by the clock: one that has been open [`LIVE_INTERVAL`]
+//! ends before the next message, so that a reader of a running recording, or of one cut off by
+//! a killed coordinator, misses no more than that much of the run. Before 2026-12-25 that
+//! interval was 0.5 s and decided most chunks of the thrust-only runs: one slowed down by
+//! nice 19 stored 199.7 MB per simulated second, 103–107 MB at normal speed.
 
 use prost::{Message, Name};
 use std::collections::{BTreeMap, HashMap};
@@ -17,8 +25,13 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// Largest wall-clock interval between two flushed chunks.
-pub const FLUSH_INTERVAL: Duration = Duration::from_millis(500);
+/// Uncompressed bytes of messages after which a chunk ends at the next chunk point.
+pub const CHUNK_BYTES: usize = 4 << 20;
+/// Longest wall-clock time a chunk with messages stays open.
+pub const LIVE_INTERVAL: Duration = Duration::from_secs(5);
+/// A writer that marks no chunk points still ends its chunks at this size (the MCAP writer's
+/// own limit, checked after each message).
+const MAX_CHUNK_BYTES: u64 = 16 << 20;
 
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
@@ -48,7 +61,11 @@ pub struct Recorder {
     schemas: HashMap<String, u16>,
     channels: HashMap<String, u16>,
     sequence: u32,
-    last_flush: Instant,
+    /// Bytes of messages in the open chunk, and when its first one was written.
+    open_bytes: usize,
+    opened: Option<Instant>,
+    /// [`LIVE_INTERVAL`] (shorter in the tests).
+    live_interval: Duration,
 }
 
 impl Recorder {
@@ -68,7 +85,7 @@ impl Recorder {
             .compression(Some(mcap::Compression::Zstd))
             .profile("slipstream")
             .library(concat!("slipstream-recordings ", env!("CARGO_PKG_VERSION")))
-            .chunk_size(Some(4 << 20))
+            .chunk_size(Some(MAX_CHUNK_BYTES))
             .create(BufWriter::new(file))
             .map_err(|source| WriteError::Mcap {
                 path: path.into(),
@@ -80,7 +97,9 @@ impl Recorder {
             schemas: HashMap::new(),
             channels: HashMap::new(),
             sequence: 0,
-            last_flush: Instant::now(),
+            open_bytes: 0,
+            opened: None,
+            live_interval: LIVE_INTERVAL,
         })
     }
 
@@ -118,10 +137,16 @@ impl Recorder {
         t: f64,
         data: &[u8],
     ) -> Result<(), WriteError> {
-        if self.last_flush.elapsed() >= FLUSH_INTERVAL {
+        self.write_encoded(topic, &M::full_name(), sim_time_ns(t), data)
+    }
+
+    /// A point where the open chunk may end (the coordinator marks one before each propeller
+    /// step reply): it ends here once it holds [`CHUNK_BYTES`] of messages.
+    pub fn chunk_point(&mut self) -> Result<(), WriteError> {
+        if self.open_bytes >= CHUNK_BYTES {
             self.flush()?;
         }
-        self.write_encoded(topic, &M::full_name(), sim_time_ns(t), data)
+        Ok(())
     }
 
     /// Record already-encoded bytes of the message type `schema` (a full protobuf name)
@@ -133,6 +158,12 @@ impl Recorder {
         log_time: u64,
         data: &[u8],
     ) -> Result<(), WriteError> {
+        if self
+            .opened
+            .is_some_and(|t| t.elapsed() >= self.live_interval)
+        {
+            self.flush()?;
+        }
         let channel_id = match self.channels.get(topic) {
             Some(id) => *id,
             None => {
@@ -164,7 +195,10 @@ impl Recorder {
         self.sequence += 1;
         self.writer()
             .write_to_known_channel(&header, data)
-            .map_err(|e| self.err(e))
+            .map_err(|e| self.err(e))?;
+        self.open_bytes += data.len();
+        self.opened.get_or_insert_with(Instant::now);
+        Ok(())
     }
 
     /// Write a metadata record.
@@ -197,7 +231,8 @@ impl Recorder {
     /// End the current chunk and push it to disk, so a crash keeps everything so far.
     pub fn flush(&mut self) -> Result<(), WriteError> {
         self.writer().flush().map_err(|e| self.err(e))?;
-        self.last_flush = Instant::now();
+        self.open_bytes = 0;
+        self.opened = None;
         Ok(())
     }
 
@@ -238,39 +273,96 @@ mod tests {
             .collect()
     }
 
-    /// A message that comes after the flush interval opens the next chunk, so the request
-    /// that repeats it right after is stored as a reference: the file holds the two distinct
-    /// 1 MiB payloads once each (the old order, a chunk ended after the late message, stored
-    /// the repeat whole: 3 MiB).
-    #[test]
-    fn a_late_message_shares_its_chunk_with_its_repeat() {
-        let dir = std::env::temp_dir().join(format!("late-chunk-{}", std::process::id()));
-        let path = dir.join("r.mcap");
-        let mut w = Recorder::create(&path).unwrap();
-        let msg = |seed| v1::StateSnapshot {
-            step: 0,
-            data: noise(1 << 20, seed),
-            ..Default::default()
-        };
-        let (first, reply) = (msg(1), msg(2));
-        w.write("a/step/request", 0.0, &first).unwrap();
-        // The node computes for longer than the flush interval, then replies; the
-        // coordinator forwards the reply's payload to the next node at once.
-        std::thread::sleep(FLUSH_INTERVAL + Duration::from_millis(100));
-        w.write("a/step/reply", 0.0, &reply).unwrap();
-        w.write("b/step/request", 0.0, &reply).unwrap();
+    /// Eight messages of 1 MiB at t = 0..7 s, as a coordinator writes them: a chunk point before
+    /// each reply (odd t), each request after a reply forwarding the reply's payload; a node
+    /// computes `compute` before each reply.
+    fn write_exchange(path: &Path, compute: Duration, live: Duration) -> Vec<u8> {
+        let mut w = Recorder::create(path).unwrap();
+        w.live_interval = live;
+        let mut last = Vec::new();
+        for i in 0..8u64 {
+            let data = if i % 2 == 1 {
+                std::thread::sleep(compute);
+                w.chunk_point().unwrap();
+                noise(1 << 20, i + 1)
+            } else if i == 0 {
+                noise(1 << 20, 1)
+            } else {
+                last.clone()
+            };
+            let msg = v1::StateSnapshot {
+                step: i.div_ceil(2),
+                data,
+                ..Default::default()
+            };
+            let topic = if i % 2 == 1 {
+                "a/step/reply"
+            } else {
+                "b/step/request"
+            };
+            w.write(topic, i as f64, &msg).unwrap();
+            last = msg.data;
+        }
         w.finish().unwrap();
-        let size = std::fs::metadata(&path).unwrap().len() as f64;
-        let rec = crate::Recording::open(&path).unwrap();
-        let _ = std::fs::remove_dir_all(&dir);
-        assert_eq!(rec.messages.len(), 3);
-        assert_eq!(rec.messages[1].data, rec.messages[2].data);
-        // Two payloads of 1 MiB, their repeat within a few kB (zstd's match encoding), the
-        // summary a few kB more.
-        let mib = (1u64 << 20) as f64;
-        assert!(
-            size < 2.0 * mib + 64e3,
-            "{size} bytes (2 MiB + 64 kB allowed)"
+        std::fs::read(path).unwrap()
+    }
+
+    /// The simulated time (s) each chunk starts at.
+    fn chunk_starts(file: &[u8]) -> Vec<f64> {
+        let summary = mcap::Summary::read(file).unwrap().unwrap();
+        let mut t: Vec<f64> = summary
+            .chunk_indexes
+            .iter()
+            .map(|c| c.message_start_time as f64 * 1e-9)
+            .collect();
+        t.sort_by(f64::total_cmp);
+        t
+    }
+
+    /// A chunk ends at the first chunk point after it holds 4 MiB: before the reply at t = 5 s
+    /// (5 MiB written), not at t = 3 s (3 MiB), so each reply shares its chunk with the request
+    /// that repeats it and the file holds the five distinct payloads once each (the MCAP
+    /// writer's own 4 MiB limit, closing after the message at t = 3 s, stored that one's
+    /// repeat whole: 6 MiB). And the file does not depend on how long the nodes took: with
+    /// 0.6 s of computing before each reply (beyond the 0.5 s wall-clock interval that ended
+    /// the chunks before 2026-12-25) it is the same byte for byte.
+    #[test]
+    fn chunks_end_at_reply_points_by_size_not_by_the_clock() {
+        let dir = std::env::temp_dir().join(format!("chunk-points-{}", std::process::id()));
+        let fast = write_exchange(&dir.join("fast.mcap"), Duration::ZERO, LIVE_INTERVAL);
+        let slow = write_exchange(
+            &dir.join("slow.mcap"),
+            Duration::from_millis(600),
+            LIVE_INTERVAL,
         );
+        let rec = crate::Recording::open(&dir.join("fast.mcap")).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(rec.messages.len(), 8);
+        assert!(rec.messages[5].data == rec.messages[6].data, "not a repeat");
+        assert_eq!(chunk_starts(&fast), vec![0.0, 5.0]);
+        // Five payloads of 1 MiB, their repeats within a few kB each (zstd's match
+        // encoding), the summary a few kB more.
+        let mib = (1u64 << 20) as f64;
+        let size = fast.len() as f64;
+        assert!(
+            size < 5.0 * mib + 64e3,
+            "{size} bytes (5 MiB + 64 kB allowed)"
+        );
+        assert!(fast == slow, "{} against {} bytes", fast.len(), slow.len());
+    }
+
+    /// A chunk open longer than the live interval ends before the next message: a writer as
+    /// slow as 0.3 s per reply with an interval of 0.2 s starts a chunk at every reply (t = 1,
+    /// 3, 5, 7 s), where the sizes alone would have made one at 5 s.
+    #[test]
+    fn a_slow_writer_still_ends_its_chunks_by_the_clock() {
+        let dir = std::env::temp_dir().join(format!("chunk-live-{}", std::process::id()));
+        let file = write_exchange(
+            &dir.join("r.mcap"),
+            Duration::from_millis(300),
+            Duration::from_millis(200),
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(chunk_starts(&file), vec![0.0, 1.0, 3.0, 5.0, 7.0]);
     }
 }
