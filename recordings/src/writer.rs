@@ -29,9 +29,9 @@ use std::time::{Duration, Instant};
 pub const CHUNK_BYTES: usize = 4 << 20;
 /// Longest wall-clock time a chunk with messages stays open.
 pub const LIVE_INTERVAL: Duration = Duration::from_secs(5);
-/// A writer that marks no chunk points still ends its chunks at this size (the MCAP writer's
-/// own limit, checked after each message).
-const MAX_CHUNK_BYTES: u64 = 16 << 20;
+/// A writer that marks no chunk points still ends its chunks before a message that finds this
+/// many bytes in the open chunk.
+const MAX_CHUNK_BYTES: usize = 16 << 20;
 
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
@@ -85,7 +85,8 @@ impl Recorder {
             .compression(Some(mcap::Compression::Zstd))
             .profile("slipstream")
             .library(concat!("slipstream-recordings ", env!("CARGO_PKG_VERSION")))
-            .chunk_size(Some(MAX_CHUNK_BYTES))
+            // Chunks end only where `flush` ends them, so that `open_bytes` counts the open one.
+            .chunk_size(None)
             .create(BufWriter::new(file))
             .map_err(|source| WriteError::Mcap {
                 path: path.into(),
@@ -158,10 +159,10 @@ impl Recorder {
         log_time: u64,
         data: &[u8],
     ) -> Result<(), WriteError> {
-        if self
+        let stale = self
             .opened
-            .is_some_and(|t| t.elapsed() >= self.live_interval)
-        {
+            .is_some_and(|t| t.elapsed() >= self.live_interval);
+        if stale || self.open_bytes >= MAX_CHUNK_BYTES {
             self.flush()?;
         }
         let channel_id = match self.channels.get(topic) {
