@@ -72,6 +72,17 @@ pub fn flutter_speed(points: &[(f64, f64)]) -> Option<f64> {
     })
 }
 
+/// Where the first mode's symmetric/antisymmetric pair goes unstable: [`flutter_speed`] of the
+/// less damped of the two at each speed. `points` are (speed, ζ symmetric, ζ antisymmetric),
+/// each from its part's decrement ([`history::decay`]). With a mirror node this is the report's
+/// flutter speed: the decrements of the two parts are each one mode, where near ζ = 0 the
+/// identification's least damping can miss the sign (2026-12-25, 14.5 m/s: +0.0009 identified
+/// against −0.0031 symmetric).
+pub fn pair_flutter_speed(points: &[(f64, f64, f64)]) -> Option<f64> {
+    let less: Vec<(f64, f64)> = points.iter().map(|&(u, s, a)| (u, s.min(a))).collect();
+    flutter_speed(&less)
+}
+
 /// The least damping ratio of the modes the outputs see at least [`OBSERVED`] as strongly as
 /// the most observed one (all modes where the norms are not given).
 pub fn least_damping(modes: &[IdMode]) -> Option<f64> {
@@ -104,6 +115,11 @@ struct RunData<'a> {
 impl RunData<'_> {
     fn least_damping(&self) -> Option<f64> {
         least_damping(&self.modes)
+    }
+
+    /// ζ of the symmetric and of the antisymmetric tip motion, from their decrements.
+    fn pair_damping(&self) -> Option<(f64, f64)> {
+        Some((history::decay(&self.sym)?.1, history::decay(&self.anti)?.1))
     }
 }
 
@@ -600,7 +616,6 @@ pub fn write(
 
     // Flutter speed per modelling and RPM.
     writeln!(r, "\n## Flutter speed\n")?;
-    writeln!(r, "Least damping ratio of the identified modes at each speed (of the modes whose output norm is at least {:.0} % of the run's largest: weakly observed modes are left out), and the speed where it crosses zero (linear interpolation between the last stable and the first unstable speed).\n", 100.0 * OBSERVED)?;
     let mut by_rpm: BTreeMap<String, Vec<&super::Condition>> = BTreeMap::new();
     for c in &study.condition {
         by_rpm
@@ -608,7 +623,36 @@ pub fn write(
             .or_default()
             .push(c);
     }
-    let mut flutter: BTreeMap<(String, String), Option<f64>> = BTreeMap::new();
+    if let Some(mirror) = s.mirror_node {
+        writeln!(r, "From the first mode's pair: at each speed the less damped of the symmetric and the antisymmetric part of the tips' vertical motion (z{0} ± z{mirror})/2, each from its decrement ([below](#decay-of-the-tip-response)), and the speed where it crosses zero (linear interpolation between the last stable and the first unstable speed). Each part is one mode of the pair; near ζ = 0 the identification's least damping (the next list) can have the wrong sign.\n", s.probe_node)?;
+        for (rpm, conds) in &by_rpm {
+            for m in &study.modelling {
+                let pts: Vec<(f64, f64, f64)> = conds
+                    .iter()
+                    .filter_map(|c| {
+                        let (zs, za) = get(&c.name, &m.name)?.pair_damping()?;
+                        Some((c.speed, zs, za))
+                    })
+                    .collect();
+                if pts.is_empty() {
+                    continue;
+                }
+                let list: Vec<String> = pts
+                    .iter()
+                    .map(|(u, zs, za)| format!("{u} m/s: ζ = {:+.4}", zs.min(*za)))
+                    .collect();
+                writeln!(
+                    r,
+                    "- RPM {rpm}, **{}**: {} → flutter speed {}",
+                    m.name,
+                    list.join(", "),
+                    crossing(pair_flutter_speed(&pts))
+                )?;
+            }
+        }
+        writeln!(r)?;
+    }
+    writeln!(r, "Least damping ratio of the identified modes at each speed (of the modes whose output norm is at least {:.0} % of the run's largest: weakly observed modes are left out), and the speed where it crosses zero (linear interpolation between the last stable and the first unstable speed).\n", 100.0 * OBSERVED)?;
     for (rpm, conds) in &by_rpm {
         for m in &study.modelling {
             let pts: Vec<(f64, f64)> = conds
@@ -627,7 +671,6 @@ pub fn write(
                 list.join(", "),
                 crossing(f)
             )?;
-            flutter.insert((rpm.clone(), m.name.clone()), f);
         }
     }
 
@@ -898,6 +941,31 @@ mod tests {
         let f = flutter_speed(&[(14.0, -0.02), (10.0, 0.02), (8.0, 0.05)]).unwrap();
         assert!((f - 12.0).abs() < 1e-12);
         assert_eq!(flutter_speed(&[(10.0, 0.02), (14.0, 0.01)]), None);
+    }
+
+    /// The mirror decrements of the full model's settled boundary at a hundredth
+    /// (docs/xhale-study/tiny-pulse-ag-boundary-2026-12-25/report.md): symmetric +0.0932,
+    /// −0.0031, −0.0432 and antisymmetric +0.0936, +0.0008, −0.0375 at 13, 14.5 and 15.5 m/s.
+    /// The less damped part is the symmetric one at each speed, so the pair goes unstable where
+    /// it does, 13 + 1.5·0.0932/(0.0932 + 0.0031) = 14.4517 m/s (by hand), and not where the
+    /// antisymmetric part does (14.5 + 0.0008/0.0383 = 14.5209 m/s).
+    #[test]
+    fn the_pair_goes_unstable_with_its_less_damped_part() {
+        let pts = [
+            (13.0, 0.0932, 0.0936),
+            (14.5, -0.0031, 0.0008),
+            (15.5, -0.0432, -0.0375),
+        ];
+        let f = pair_flutter_speed(&pts).unwrap();
+        assert!((f - 14.4517).abs() < 1e-4, "{f}");
+        let anti: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
+        assert!((flutter_speed(&anti).unwrap() - 14.5209).abs() < 1e-4);
+        // A part that is unstable at every speed is the pair's instability only once the
+        // other speeds bracket it: here nothing crosses.
+        assert_eq!(
+            pair_flutter_speed(&[(13.0, -0.01, 0.02), (14.0, -0.02, 0.01)]),
+            None
+        );
     }
 
     /// The modes identified in the quick matrix's u13.5-6000.aero-gyro (2026-12-21): the 18.7 Hz
