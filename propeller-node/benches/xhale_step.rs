@@ -7,6 +7,9 @@ use schemas::component::ComponentFactory;
 use schemas::v1;
 use std::time::Instant;
 
+#[path = "support/case.rs"]
+mod case;
+
 const GEOM: &str = include_str!("../../cases/propellers/apc11x55e_standin_geometry.csv");
 const POLAR: &str = include_str!("../../cases/propellers/naca4412_re1.5e6_polar.csv");
 
@@ -68,28 +71,19 @@ fn lattice() -> v1::LiftingSurfaceVorticity {
     }
 }
 
-/// `nodes.propeller.config.KEY` (a number) of the coupled X-HALE case.
-fn case_setting(key: &str) -> f64 {
-    let case: toml::Value =
-        toml::from_str(include_str!("../../cases/xhale-coupled.toml")).expect("xhale-coupled.toml");
-    case["nodes"]["propeller"]["config"][key]
-        .as_float()
-        .unwrap_or_else(|| panic!("cases/xhale-coupled.toml sets nodes.propeller.config.{key}"))
-}
-
 fn main() {
     // The tree's opening angle of the coupled X-HALE case (cases/xhale-coupled.toml, the run
     // this step stands for); SLIPSTREAM_BENCH_THETA overrides it.
     let theta = std::env::var("SLIPSTREAM_BENCH_THETA")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| case_setting("theta"));
+        .unwrap_or_else(|| case::setting("theta"));
     // The case's relaxation of the particle strengths (it sums the particles' own field apart);
     // SLIPSTREAM_BENCH_RELAXATION overrides it (0: one sum over all sources).
     let relaxation = std::env::var("SLIPSTREAM_BENCH_RELAXATION")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| case_setting("relaxation"));
+        .unwrap_or_else(|| case::setting("relaxation"));
     let mut cfg = format!(
         "substeps = 2\ncore_radius = 0.0195\ncutoff_x = 0.6\ntheta = {theta}\nrelaxation = {relaxation}\n"
     );

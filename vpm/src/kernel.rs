@@ -550,6 +550,17 @@ fn block_sum<R: Real, const F: bool, const L: usize>(
         near |= rho2 <= R::c(R::RHO_CUT * R::RHO_CUT);
         series |= rho2 < R::c(RHO_SERIES * RHO_SERIES);
     }
+    #[cfg(feature = "stats")]
+    {
+        let mut within = [0u64; 4];
+        for l in 0..L {
+            let rho2 = (r2[l] * b.is[l] * b.is[l]).to_f64();
+            for (w, r) in within.iter_mut().zip(crate::stats::RHO_BINS) {
+                *w += (rho2 <= r * r) as u64;
+            }
+        }
+        crate::stats::block(near, within);
+    }
     // The kernel factors lane by lane, one branch-free loop per case of the block (kept in
     // two rows, not pairs, so that the lanes stay in vector registers).
     let mut g = [R::c(0.0); L];

@@ -9,6 +9,8 @@ pub mod kernel;
 mod local;
 pub mod particles;
 pub mod segments;
+#[cfg(feature = "stats")]
+pub mod stats;
 pub mod tree;
 
 /// Velocity and velocity gradient at a target: `u` and `grad[i][l] = ∂u_i/∂x_l`.

@@ -387,6 +387,16 @@ impl Tree {
         }
     }
 
+    /// The radii of the tree's leaves, in tree order (diagnostics).
+    #[cfg(feature = "stats")]
+    pub fn leaf_radii(&self) -> Vec<f64> {
+        self.cells
+            .iter()
+            .filter(|c| c.children.is_empty())
+            .map(|c| c.radius)
+            .collect()
+    }
+
     /// Velocity and gradient at `x`.
     pub fn induced_at(&self, x: &[f64; 3]) -> Induced {
         self.induced(std::slice::from_ref(x))[0]
@@ -460,6 +470,8 @@ impl Tree {
                 stack.extend(cell.children.iter().rev());
             }
         }
+        #[cfg(feature = "stats")]
+        crate::stats::group(local.len(), far.len() * (g.end - g.start), leaf);
         // This cell's local expansion: its parent's moved here (L2L), plus its own far cells.
         let mut own = above.map(|l| l.shifted(g.center));
         if !local.is_empty() {
