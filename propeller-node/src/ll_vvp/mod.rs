@@ -288,6 +288,14 @@ impl LlVvp {
         }
     }
 
+    /// The tree over the lattice's particles that the convection sums them by (with
+    /// relaxation, where the lattice is summed apart, and as many sources as
+    /// `tree_threshold`): built once per structural step, the same as each sub-step's own.
+    fn lattice_tree(&self, lattice: &Particles) -> Option<Tree> {
+        (self.cfg.relaxation > 0.0 && lattice.len() >= self.cfg.tree_threshold)
+            .then(|| Tree::build_soa(SoaSources::new(lattice.sources()), self.cfg.theta))
+    }
+
     /// Hub loads at time `t` for the node motion `nodes` without advancing the wake
     /// (the initial outputs).
     pub fn loads_now(
@@ -301,7 +309,18 @@ impl LlVvp {
         let mut w = Vec::new();
         let mut scratch = StepDiagnostics::default();
         let aero = if m.cfg.aerodynamics {
-            m.substep(t, t, 0.0, &hms, lattice, false, &mut w, &mut scratch, 0)?
+            m.substep(
+                t,
+                t,
+                0.0,
+                &hms,
+                lattice,
+                None,
+                false,
+                &mut w,
+                &mut scratch,
+                0,
+            )?
         } else {
             vec![(V3::zeros(), V3::zeros()); m.rotors.len()]
         };
@@ -349,9 +368,22 @@ impl LlVvp {
         let h = dt / nsub as f64;
         let mut aero = vec![(V3::zeros(), V3::zeros()); self.rotors.len()];
         if self.cfg.aerodynamics && dt > 0.0 {
+            // The lattice is the same over the step: its tree serves every sub-step.
+            let tree = self.lattice_tree(lattice);
             for i in 0..nsub {
                 let tau = t + i as f64 * h;
-                let a = self.substep(t, tau, h, &hms, lattice, true, warnings, &mut diag, step)?;
+                let a = self.substep(
+                    t,
+                    tau,
+                    h,
+                    &hms,
+                    lattice,
+                    tree.as_ref(),
+                    true,
+                    warnings,
+                    &mut diag,
+                    step,
+                )?;
                 for (acc, x) in aero.iter_mut().zip(a) {
                     acc.0 += x.0 / nsub as f64;
                     acc.1 += x.1 / nsub as f64;
@@ -359,7 +391,9 @@ impl LlVvp {
             }
         } else if self.cfg.aerodynamics {
             let mut m = self.clone();
-            aero = m.substep(t, t, 0.0, &hms, lattice, false, warnings, &mut diag, step)?;
+            aero = m.substep(
+                t, t, 0.0, &hms, lattice, None, false, warnings, &mut diag, step,
+            )?;
         }
         diag.particles = self.state.particles.len();
         if diag.shed > 0 && diag.min_overlap < 1.0 && !self.state.warned_overlap {
@@ -457,6 +491,7 @@ impl LlVvp {
         h: f64,
         hms: &[HubMotion],
         lattice: &Particles,
+        lattice_tree: Option<&Tree>,
         advance: bool,
         warnings: &mut Vec<String>,
         diag: &mut StepDiagnostics,
@@ -616,7 +651,7 @@ impl LlVvp {
             all.push(sheet.x[i], sheet.alpha[i], sheet.sigma[i], sheet.owner[i]);
         }
         let bound_new = self.bound_particles(&poses, &gamma, 1.0);
-        self.convect(&mut all, lattice, &bound_new, h);
+        self.convect(&mut all, lattice, lattice_tree, &bound_new, h);
         // The lifting lines move with the air and become the next old lines.
         for (ri, rot) in self.rotors.iter().enumerate() {
             self.state.rotors[ri].old_line = (0..rot.blades)

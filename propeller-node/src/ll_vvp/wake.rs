@@ -9,17 +9,20 @@ use crate::kinematics::V3;
 use crate::rotor::BladePose;
 use crate::vpm::kernel::SoaSources;
 use crate::vpm::particles::Particles;
+use crate::vpm::tree::Tree;
 
 impl LlVvp {
     /// Moves every particle of `all` over h with the air, stretches and spreads it, in one sum
     /// per sub-step over the sources as they are after shedding: the particles with the new
     /// sheet, the `lattice` (fixed over the step) and the blades' `bound` vortices of the final
     /// Γ; with `relaxation` > 0 the propellers' own field (particles and bound vortices) and
-    /// the lattice's are summed apart, the relaxation taking the vorticity of the first.
+    /// the lattice's are summed apart, the relaxation taking the vorticity of the first, the
+    /// lattice's by `lattice_tree` where the step built one (`LlVvp::lattice_tree`).
     pub(super) fn convect(
         &self,
         all: &mut Particles,
         lattice: &Particles,
+        lattice_tree: Option<&Tree>,
         bound: &Particles,
         h: f64,
     ) {
@@ -29,7 +32,10 @@ impl LlVvp {
                 &all.x,
                 &SoaSources::concat(&[all.sources(), bound.sources()]),
             );
-            let mut ind = self.field(&all.x, &SoaSources::new(lattice.sources()));
+            let mut ind = match lattice_tree {
+                Some(tree) => tree.induced(&all.x),
+                None => self.field(&all.x, &SoaSources::new(lattice.sources())),
+            };
             for (a, o) in ind.iter_mut().zip(&own) {
                 a.add(o);
             }
