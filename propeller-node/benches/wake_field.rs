@@ -28,6 +28,9 @@ use std::time::Instant;
 
 #[path = "support/case.rs"]
 mod case;
+#[path = "support/wire.rs"]
+mod wire;
+use wire::{particle_field, Field};
 
 const REPS: usize = 7;
 
@@ -36,19 +39,6 @@ fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(default)
-}
-
-/// Positions, strengths and cores of a `ParticleField`.
-type Field = (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<f64>);
-
-fn field_of(p: &v1::ParticleField) -> Field {
-    let n = p.count as usize;
-    let v3 = |a: &[f64], i: usize| [a[3 * i], a[3 * i + 1], a[3 * i + 2]];
-    (
-        (0..n).map(|i| v3(&p.position, i)).collect(),
-        (0..n).map(|i| v3(&p.strength, i)).collect(),
-        p.sigma.clone(),
-    )
 }
 
 /// The particles after step `k − 1` and the vorticity of step `k`'s request.
@@ -66,7 +56,7 @@ fn read(path: &Path, k: u64) -> (Field, v1::LiftingSurfaceVorticity) {
                     .outputs
                     .and_then(|o| o.particles)
                     .expect("reply particles");
-                particles = Some(field_of(&p));
+                particles = Some(particle_field(&p));
             }
         } else {
             let r: v1::StepRequest = prost::Message::decode(m.data.as_slice()).expect("request");

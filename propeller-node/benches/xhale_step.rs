@@ -9,6 +9,8 @@ use std::time::Instant;
 
 #[path = "support/case.rs"]
 mod case;
+#[path = "support/wire.rs"]
+mod wire;
 
 const GEOM: &str = include_str!("../../cases/propellers/apc11x55e_standin_geometry.csv");
 const POLAR: &str = include_str!("../../cases/propellers/naca4412_re1.5e6_polar.csv");
@@ -199,25 +201,7 @@ fn main() {
         use propeller_node::vpm::{tree::Tree, Sources};
         let latp = propeller_node::lattice::lattice_particles(&lat, 0.0195).expect("lattice");
         let n = p.count as usize;
-        let mut x: Vec<[f64; 3]> = (0..n)
-            .map(|i| {
-                [
-                    p.position[3 * i],
-                    p.position[3 * i + 1],
-                    p.position[3 * i + 2],
-                ]
-            })
-            .collect();
-        let mut a: Vec<[f64; 3]> = (0..n)
-            .map(|i| {
-                [
-                    p.strength[3 * i],
-                    p.strength[3 * i + 1],
-                    p.strength[3 * i + 2],
-                ]
-            })
-            .collect();
-        let mut sg = p.sigma.clone();
+        let (mut x, mut a, mut sg) = wire::particle_field(&p);
         x.extend_from_slice(&latp.x);
         a.extend_from_slice(&latp.alpha);
         sg.extend_from_slice(&latp.sigma);

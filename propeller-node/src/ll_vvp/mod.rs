@@ -281,19 +281,26 @@ impl LlVvp {
     /// Induced velocity (and gradient) of `src` at `targets`: the tree (opening angle θ) from
     /// `tree_threshold` sources on, else the direct sum.
     fn field(&self, targets: &[[f64; 3]], src: &SoaSources) -> Vec<Induced> {
-        if src.len() >= self.cfg.tree_threshold {
-            Tree::build_soa(src.clone(), self.cfg.theta).induced(targets)
-        } else {
-            induced_direct_soa(targets, src)
+        match self.tree(src) {
+            Some(tree) => tree.induced(targets),
+            None => induced_direct_soa(targets, src),
         }
     }
 
-    /// The tree over the lattice's particles that the convection sums them by (with
-    /// relaxation, where the lattice is summed apart, and as many sources as
-    /// `tree_threshold`): built once per structural step, the same as each sub-step's own.
+    /// The tree [`Self::field`] sums `src` by: from `tree_threshold` sources on.
+    fn tree(&self, src: &SoaSources) -> Option<Tree> {
+        (src.len() >= self.cfg.tree_threshold).then(|| Tree::build_soa(src.clone(), self.cfg.theta))
+    }
+
+    /// The tree over the lattice's particles that the convection sums them by, where it sums
+    /// the lattice apart (relaxation): built once per structural step, the tree each
+    /// sub-step's [`Self::field`] would build.
     fn lattice_tree(&self, lattice: &Particles) -> Option<Tree> {
-        (self.cfg.relaxation > 0.0 && lattice.len() >= self.cfg.tree_threshold)
-            .then(|| Tree::build_soa(SoaSources::new(lattice.sources()), self.cfg.theta))
+        if self.cfg.relaxation > 0.0 {
+            self.tree(&SoaSources::new(lattice.sources()))
+        } else {
+            None
+        }
     }
 
     /// Hub loads at time `t` for the node motion `nodes` without advancing the wake
