@@ -259,14 +259,17 @@ fn info_lists_channels_counts_span_and_models() {
         "{t}"
     );
     // `slipstream info F | head`: the reader gone before the first line, the process ends as
-    // `ls` does (SIGPIPE), without a panic on stderr.
-    let mut child = Command::new(bin("slipstream"))
+    // `ls` does (SIGPIPE), without a panic on stderr. The pipe's read end is closed before the
+    // child starts (closing it after the spawn raced the child's writes on a loaded machine,
+    // which then fitted in the pipe's buffer and exited 0).
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let child = Command::new(bin("slipstream"))
         .args(["info", s.path("info.mcap").to_str().unwrap()])
-        .stdout(std::process::Stdio::piped())
+        .stdout(writer)
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    drop(child.stdout.take());
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked"), "{err}");
